@@ -179,7 +179,9 @@ def one_seed(experiment, demos_db: Path, work: Path, seed: int, args, cfg, backe
             "executions_per_accepted": expansion.total_executions / accepted if accepted else None,
             "rms_to_reference_rad": float(np.mean(similarity)) if similarity else None,
             "wall_time_s": t2 - t1,
+            "executions_per_point": [int(e["executions"]) for e in expansion.history],
         },
+        "after_queries": after["queries"],
         "searches": comparison,
         "wall_time_s": time.perf_counter() - t0,
     }

@@ -159,3 +159,39 @@ def test_non_positive_predicted_duration_is_refused():
     gen = LWRGeneralizer(bandwidth=1e3).fit(GRID, demos(GRID, nonlinear=False))
     with pytest.raises(ValueError, match="not positive"):
         gen.predict([-5.0, 0.5])
+
+
+def _returning_teacher(q, goal_offset=0.0, n=81):
+    """A 2-DoF movement out and back to a fixed home: its goal is home (+ goal_offset), its shape varies with q."""
+    q = np.asarray(q, dtype=float)
+    dur = 2.0 + 0.5 * q[0]
+    t = np.linspace(0.0, dur, n)
+    s = t / dur
+    home = np.array([0.6, -0.9])
+    bump = np.sin(np.pi * s) ** 2
+    y = home + bump[:, None] * np.array([0.5 + 0.4 * np.sin(2.0 * q[0]), -0.3 + 0.2 * np.cos(2.5 * q[1])])
+    y[:, 0] += goal_offset * (10 * s**3 - 15 * s**4 + 6 * s**5)
+    return DMP.fit(t, y, n_basis=N_BASIS)
+
+
+def test_gpr_is_not_thrown_off_by_a_nearly_constant_goal():
+    # Demonstrations that all return home have goals equal to ~1e-12 rad; one practised movement whose goal
+    # the search moved by 0.01 rad (its exploration) must not be read as an outlier hundreds of standard
+    # deviations away. With per-dimension standardization (output_scale_floor -> 0, the old behaviour) the
+    # length scale of q0 falls from 10.7 to 0.90 and the weights predicted at a new query miss the teacher's
+    # by 2.1 % of their range; with the 5 % floor by 0.29 %. The bound of 1 % lies between the two.
+    queries = list(GRID) + [np.array([0.25, 0.75])]
+    movements = [_returning_teacher(q) for q in GRID] + [_returning_teacher(queries[-1], goal_offset=0.01)]
+    gen = GPRGeneralizer().fit(np.array(queries), movements)
+    q_new = np.array([0.75, 0.25])
+    target = _returning_teacher(q_new).to_vector()
+    pred = gen.predict(q_new).to_vector()
+    n_w = N_BASIS * 2
+    assert np.max(np.abs(pred[:n_w] - target[:n_w])) < 0.01 * np.ptp(target[:n_w])
+    old = GPRGeneralizer(output_scale_floor=1e-12).fit(np.array(queries), movements)
+    assert np.max(np.abs(old.predict(q_new).to_vector()[:n_w] - target[:n_w])) > 0.01 * np.ptp(target[:n_w])
+
+
+def test_gpr_output_scale_floor_must_be_positive():
+    with pytest.raises(ValueError, match="output_scale_floor"):
+        GPRGeneralizer(output_scale_floor=0.0)

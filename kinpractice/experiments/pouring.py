@@ -34,7 +34,8 @@ class PouringExperiment(TaskExperiment):
 
     name = "pouring"
     description = "pour 0.2 l into a glass at (x, y) from a bottle holding v litres (seed A)"
-    metric_units = {"fill_error_l": "l", "spill_l": "l", "fill_error_l_true": "l", "spill_l_true": "l"}
+    metric_units = {"fill_error_l": "l", "spill_l": "l", "fill_error_l_true": "l", "spill_l_true": "l",
+                    "scale_error_l": "l", "ft_error_l": "l"}
     n_basis = 20
     paper = {
         "source": "seed A (exploration in structured space, pouring), section IV",
@@ -74,6 +75,10 @@ class PouringExperiment(TaskExperiment):
         if "glass_l_true" in m and "spill_l_true" in m:
             out["fill_error_l_true"] = abs(TARGET_L - float(m["glass_l_true"]))
             out["spill_l_true"] = float(m["spill_l_true"])
+        # How far the sensors the reward uses are from the simulator's bookkeeping (litres).
+        for key, name in (("glass_error_l", "scale_error_l"), ("poured_error_l", "ft_error_l")):
+            if key in m:
+                out[name] = abs(float(m[key]))
         return out
 
     def cartesian_path(self, q):

@@ -98,7 +98,7 @@ class Generalizer(ABC):
         y0 = np.array(starts, dtype=float)
         if q.ndim != 2 or q.shape[1] == 0:
             raise ValueError(f"queries must have shape (S, m), got {np.shape(queries)}")
-        n_params = template.n_basis * template.dof + 1 + template.dof
+        n_params = DMP.vector_layout(template.n_basis, template.dof)["goal"].stop
         if p.ndim != 2 or p.shape != (q.shape[0], n_params):
             raise ValueError(
                 f"parameters must have shape (S={q.shape[0]}, {n_params}) for {template.n_basis} basis "

@@ -15,8 +15,23 @@ anisotropic squared exponential plus white noise,
 
 with ``s``, ``l_j`` and ``sigma_n`` chosen by maximizing the log marginal
 likelihood (scikit-learn's L-BFGS-B with restarts). Inputs are standardized
-with the training mean and standard deviation; outputs are standardized per
-dimension by scikit-learn (``normalize_y=True``).
+with the training mean and standard deviation.
+
+Outputs are centred and divided per dimension by
+``max(std_j, floor * magnitude_j)``, where ``magnitude_j`` is the RMS size of
+the quantity ``j`` belongs to (the weights of one DoF, the duration, the joint
+positions g and y0) over the examples. Plain per-dimension standardization
+(scikit-learn's ``normalize_y``) blows up a dimension that hardly varies
+among the examples: pouring demonstrations all end at the home posture, so
+their goals differ by ~1e-4 rad, and a practised movement whose goal the
+search moved by 0.01 rad then looks 50 standard deviations away; the
+marginal likelihood explains that by shrinking a length scale to a fraction
+of the example spacing, and between the examples G falls back to the mean
+movement (on the pouring task, seed 1 of the practice benchmark: length scale
+of x from 1.2 to 0.18, and G at a demonstrated-like query went from R = 0.98
+to a pour that missed the glass). The floor (5 % by default, above the
+structured search's exploration of 1-2 %) keeps differences that small from
+choosing the hyperparameters.
 """
 
 from __future__ import annotations
@@ -46,6 +61,9 @@ class GPRGeneralizer(Generalizer):
         Bounds of the WhiteKernel variance, in standardized output units; the
         low upper bound keeps the fit close to interpolating the examples,
         which are successful movements, not noisy measurements.
+    output_scale_floor : float, default 0.05
+        Smallest output scale, as a fraction of the RMS magnitude of the
+        quantity the output belongs to (module docstring).
     n_restarts_optimizer : int, default 1
         Extra random starts of the marginal-likelihood optimization.
     random_state : int, default 0
@@ -57,6 +75,8 @@ class GPRGeneralizer(Generalizer):
         The fitted process; ``gp_.kernel_`` holds the optimized hyperparameters.
     query_mean_, query_scale_ : ndarray (m,)
         Standardization of the queries.
+    output_mean_, output_scale_ : ndarray (P + dof,)
+        Centring and scaling of the outputs ``[w, tau, g, y0]``.
     """
 
     def __init__(
@@ -64,9 +84,13 @@ class GPRGeneralizer(Generalizer):
         length_scale_bounds: tuple[float, float] = (1e-2, 1e2),
         amplitude_bounds: tuple[float, float] = (1e-3, 1e3),
         noise_level_bounds: tuple[float, float] = (1e-10, 1e-2),
+        output_scale_floor: float = 0.05,
         n_restarts_optimizer: int = 1,
         random_state: int = 0,
     ) -> None:
+        if not (np.isfinite(output_scale_floor) and output_scale_floor > 0):
+            raise ValueError(f"output_scale_floor must be a positive fraction, got {output_scale_floor!r}")
+        self.output_scale_floor = output_scale_floor
         self.length_scale_bounds = length_scale_bounds
         self.amplitude_bounds = amplitude_bounds
         self.noise_level_bounds = noise_level_bounds
@@ -84,16 +108,30 @@ class GPRGeneralizer(Generalizer):
         kernel = ConstantKernel(1.0, self.amplitude_bounds) * RBF(
             length_scale=np.ones(m), length_scale_bounds=self.length_scale_bounds
         ) + WhiteKernel(noise_level=max(low_noise, 1e-6), noise_level_bounds=self.noise_level_bounds)
+        self.output_mean_ = Y.mean(axis=0)
+        self.output_scale_ = self._output_scales(Y)
         self.gp_ = GaussianProcessRegressor(
             kernel=kernel,
-            normalize_y=True,
+            normalize_y=False,
             n_restarts_optimizer=int(self.n_restarts_optimizer),
             random_state=self.random_state,
         )
         with warnings.catch_warnings():
             # Hyperparameters at a bound are expected with few examples (e.g. the noise at its floor).
             warnings.simplefilter("ignore", ConvergenceWarning)
-            self.gp_.fit(Xn, Y)
+            self.gp_.fit(Xn, (Y - self.output_mean_) / self.output_scale_)
+
+    def _output_scales(self, Y: np.ndarray) -> np.ndarray:
+        """``max(std_j, floor * magnitude_j)`` for the rows ``[w (dof x N), tau, g (dof), y0 (dof)]``."""
+        n_w = self.n_basis_ * self.dof_
+        magnitude = np.empty(Y.shape[1])
+        w = Y[:, :n_w].reshape(Y.shape[0], self.dof_, self.n_basis_)
+        magnitude[:n_w] = np.repeat(np.sqrt(np.mean(w**2, axis=(0, 2))), self.n_basis_)
+        magnitude[n_w] = np.sqrt(np.mean(Y[:, n_w] ** 2))
+        magnitude[n_w + 1:] = np.sqrt(np.mean(Y[:, n_w + 1:] ** 2))
+        # An all-zero quantity (e.g. a DoF that never moves) still needs a positive scale.
+        floor = self.output_scale_floor * np.where(magnitude > 0, magnitude, 1.0)
+        return np.maximum(Y.std(axis=0), floor)
 
     def _predict_rows(self, X: np.ndarray) -> np.ndarray:
-        return self.gp_.predict((X - self.query_mean_) / self.query_scale_)
+        return self.gp_.predict((X - self.query_mean_) / self.query_scale_) * self.output_scale_ + self.output_mean_

@@ -54,6 +54,7 @@ import numpy as np
 from kinpractice.learn.backends import BACKENDS, make_backend, rollout_seed
 from kinpractice.learn.pi2 import PI2, phase_basis
 from kinpractice.learn.power import PoWER
+from kinpractice.primitives import DMP
 
 __all__ = ["StructuredSearchConfig", "SearchResult", "structured_search", "trajectory_costs"]
 
@@ -259,17 +260,19 @@ def _grid_rollout(dmp, n_steps: int):
 
 
 class _Layout:
-    """Slices of the DMP vector ``[w (DoF-major, N*dof), tau, g (dof)]``."""
+    """Split and join the DMP vector ``[w (DoF-major, N*dof), tau, g (dof)]`` (``DMP.vector_layout``)."""
 
     def __init__(self, n_basis: int, dof: int) -> None:
         self.n_basis, self.dof = n_basis, dof
-        self.n_w = n_basis * dof
+        self.slices = DMP.vector_layout(n_basis, dof)
 
     def split(self, p: np.ndarray):
-        return p[..., : self.n_w].reshape(p.shape[:-1] + (self.dof, self.n_basis)), p[..., self.n_w], p[..., self.n_w + 1 :]
+        s = self.slices
+        w = p[..., s["weights"]].reshape(p.shape[:-1] + (self.dof, self.n_basis))
+        return w, p[..., s["tau"].start], p[..., s["goal"]]
 
     def join(self, w: np.ndarray, tau, g: np.ndarray) -> np.ndarray:
-        return np.concatenate([np.reshape(w, self.n_w), [float(tau)], np.reshape(g, self.dof)])
+        return np.concatenate([np.reshape(w, self.n_basis * self.dof), [float(tau)], np.reshape(g, self.dof)])
 
 
 def _per_dim(value, n: int, name: str) -> np.ndarray:
