@@ -182,7 +182,7 @@ def test_seeds_are_independent_of_backend_and_workers(lwr):
     np.testing.assert_array_equal(serial.movement.to_vector(), pooled.movement.to_vector())
 
 
-def test_backend_factory_and_ray_message():
+def test_backend_factory():
     assert isinstance(make_backend("serial"), SerialBackend)
     with pytest.raises(ValueError, match="unknown backend"):
         make_backend("threads")
@@ -192,11 +192,7 @@ def test_backend_factory_and_ray_message():
         SerialBackend().map_execute(TASK, [(None, [0.5, 0.4], 0.5)])
     # Distinct keys give distinct seeds; the same key the same seed.
     assert rollout_seed(1, 0, 0) == rollout_seed(1, 0, 0) != rollout_seed(1, 0, 1) != rollout_seed(2, 0, 1)
-    try:
-        import ray  # noqa: F401
-    except ImportError:
-        with pytest.raises(ValueError, match=r"kinpractice\[ray\]"):
-            make_backend("ray")
+    # The message for a missing ray is tested in test_backends_ray.py.
 
 
 def test_design_is_uniform_and_avoids_existing_queries():

@@ -12,12 +12,42 @@ attributes and build a fresh simulator world inside ``execute``; see
 ``kinpractice.tasks.base``). Worker processes are started with the 'spawn'
 (or 'forkserver') method, never 'fork': a forked child would inherit a
 parent's pybullet client and threads.
+
+Ray
+---
+``RayBackend`` (``--backend ray`` on the command line; needs
+``pip install 'kinpractice[ray]'``) runs every rollout as a Ray task.
+
+- On one machine: ``--backend ray --workers 2`` (or
+  ``RayBackend(num_cpus=2)``) starts a local Ray instance with 2 CPUs,
+  without the dashboard and without forwarding the workers' logs; starting
+  it takes a few seconds, so it pays off only for long rollouts or many
+  machines.
+- On a cluster: start it with ``ray start --head`` on the head node and
+  ``ray start --address=HEAD:6379`` on the others (each node needs
+  kinpractice installed, with the same versions as the driver), then run the
+  command with ``RAY_ADDRESS=HEAD:6379`` in its environment (or pass
+  ``RayBackend(address=...)``); leave ``--workers`` unset.
+- A session this process already had (the user's own ``ray.init``) is used
+  as it is and left running. A session a RayBackend started is shared by the
+  RayBackends open at the same time and shut down (or, for a cluster,
+  disconnected from) when the last of them closes.
+
+The task goes into Ray's object store once per ``map_execute`` call, not
+once per rollout. Outcomes are bit-identical to ``SerialBackend``'s for the
+same jobs, as for the process pool; ``tests/test_backends_ray.py`` checks it
+on the synthetic task ``reach3``, rollouts and a whole structured search. (Ray
+workers run with ``OMP_NUM_THREADS=1``: a task whose numbers depend on the
+BLAS thread count would differ between backends.)
 """
 
 from __future__ import annotations
 
+import copy
+import logging
 import multiprocessing
 import os
+import socket
 from concurrent.futures import ProcessPoolExecutor
 from typing import Any, Sequence
 
@@ -143,43 +173,146 @@ class ProcessPoolBackend:
         self.close()
 
 
+# The Ray session that RayBackends started in this process (its key, see
+# _session_key) and how many RayBackends use it: the last one to close shuts it
+# down. A session the user started (ray.init before any RayBackend) is never
+# recorded here, so no RayBackend shuts it down.
+_RAY_STARTED = {"key": None, "users": 0}
+
+
+def _import_ray():
+    try:
+        import ray
+    except ImportError:
+        raise ValueError(
+            "the 'ray' backend needs the optional dependency ray; install it with "
+            "`pip install 'kinpractice[ray]'` (or `pip install ray`), or use the 'process' or 'serial' backend"
+        ) from None
+    return ray
+
+
+def _session_key(ray) -> tuple[str, str]:
+    # The node id is new for every Ray instance started, the job id for every
+    # driver connection to a cluster: together they tell one session from the
+    # next even after a ray.shutdown() and ray.init() elsewhere.
+    ctx = ray.get_runtime_context()
+    return (ctx.get_node_id(), ctx.get_job_id())
+
+
+def _check_reachable(address: str, timeout_s: float = 5.0) -> None:
+    """Raise ValueError unless something accepts TCP connections at ``HOST:PORT`` (or ``ray://HOST:PORT``).
+
+    ``ray.init`` retries an address where nothing listens for minutes; a plain
+    connection attempt tells the user at once. 'auto' and 'local' are Ray's
+    own names and are left to it.
+    """
+    hostport = address[len("ray://"):] if address.startswith("ray://") else address
+    host, sep, port = hostport.rpartition(":")
+    if not sep or not port.isdigit():
+        if address in ("auto", "local"):
+            return
+        raise ValueError(f"Ray address must be 'HOST:PORT', 'ray://HOST:PORT' or 'auto', got {address!r}")
+    try:
+        socket.create_connection((host.strip("[]"), int(port)), timeout=timeout_s).close()
+    except OSError as exc:
+        raise ValueError(
+            f"no Ray cluster answers at {address!r} ({exc}); start one there with `ray start --head`, "
+            "or check the address (RAY_ADDRESS)"
+        ) from None
+
+
 class RayBackend:
-    """Run rollouts as Ray tasks (optional dependency: ``pip install kinpractice[ray]``).
+    """Run rollouts as Ray tasks (optional dependency: ``pip install 'kinpractice[ray]'``).
 
     Parameters
     ----------
     address : str, optional
-        Address of a running Ray cluster; None starts (or joins) a local one.
+        Address of a running Ray cluster (``'HOST:6379'``; ``'auto'`` for one
+        started with ``ray start`` on this machine; ``'ray://HOST:10001'`` for
+        Ray Client, which needs ``ray[client]``). None takes the
+        ``RAY_ADDRESS`` environment variable when it is set, else starts a
+        new local Ray instance.
     num_cpus : int, optional
-        CPUs of a local cluster started here.
+        CPUs of a local instance started here (``os.cpu_count()`` when None):
+        how many rollouts run at once. Not allowed with a cluster address,
+        whose nodes declare their own CPUs.
+
+    Notes
+    -----
+    The session is joined, or started (a few seconds), on the first
+    non-empty :meth:`map_execute`, not at construction; see the module
+    docstring for which sessions :meth:`close` shuts down.
     """
 
     name = "ray"
 
     def __init__(self, address: str | None = None, num_cpus: int | None = None) -> None:
-        try:
-            import ray
-        except ImportError:
+        if num_cpus is not None and (isinstance(num_cpus, bool) or int(num_cpus) != num_cpus or num_cpus < 1):
+            raise ValueError(f"num_cpus must be a positive integer, got {num_cpus!r}")
+        if address is None:
+            address = os.environ.get("RAY_ADDRESS") or None
+        if address is not None and (not isinstance(address, str) or not address.strip()):
+            raise ValueError(f"address must be a non-empty string such as 'HOST:6379', got {address!r}")
+        if address is not None and num_cpus is not None:
             raise ValueError(
-                "the 'ray' backend needs the optional dependency ray; install it with "
-                "`pip install kinpractice[ray]`, or use the 'process' or 'serial' backend"
-            ) from None
-        self._ray = ray
+                f"num_cpus ({num_cpus}) applies only to a local Ray instance; the cluster at {address!r} "
+                "has its own CPUs (leave num_cpus / --workers unset, or unset RAY_ADDRESS for a local run)"
+            )
+        self._ray = _import_ray()
+        self.address = address
+        self.num_cpus = int(num_cpus) if num_cpus is not None else None
+        self._key: tuple[str, str] | None = None
+        self._counted = False
+        self._remote = None
+
+    def _connect(self):
+        ray = self._ray
+        if self._remote is not None and ray.is_initialized() and _session_key(ray) == self._key:
+            return self._remote
+        self._release(shutdown=False)  # our session, if any, went away under us
         if not ray.is_initialized():
-            ray.init(address=address, num_cpus=num_cpus, include_dashboard=False)
+            quiet = {"log_to_driver": False, "ignore_reinit_error": True, "logging_level": logging.WARNING}
+            if self.address is None:
+                # 'local' starts a new instance even if a `ray start` cluster runs on this machine.
+                ray.init(address="local", num_cpus=self.num_cpus or os.cpu_count() or 1,
+                         include_dashboard=False, **quiet)
+            else:
+                _check_reachable(self.address)
+                ray.init(address=self.address, **quiet)
+            _RAY_STARTED.update(key=_session_key(ray), users=0)
+        self._key = _session_key(ray)
+        if self._key == _RAY_STARTED["key"]:
+            _RAY_STARTED["users"] += 1
+            self._counted = True
         self._remote = ray.remote(_execute_job)
+        return self._remote
 
     def map_execute(self, task, jobs):
         """Execute the jobs as Ray tasks; outcomes come back in job order."""
         checked = _check_jobs(jobs)
         if not checked:
             return []
+        remote = self._connect()
         task_ref = self._ray.put(task)
-        refs = [self._remote.remote(task_ref, *job) for job in checked]
-        return self._ray.get(refs)
+        refs = [remote.remote(task_ref, *job) for job in checked]
+        # deepcopy turns Ray's read-only zero-copy numpy arrays into ordinary
+        # ones, so callers may modify outcomes as with the other backends.
+        return [copy.deepcopy(out) for out in self._ray.get(refs)]
+
+    def _release(self, shutdown: bool) -> None:
+        if self._counted and _RAY_STARTED["key"] == self._key:
+            _RAY_STARTED["users"] -= 1
+            if _RAY_STARTED["users"] <= 0:
+                if shutdown and self._ray.is_initialized() and _session_key(self._ray) == self._key:
+                    self._ray.shutdown()
+                _RAY_STARTED.update(key=None, users=0)
+        self._counted = False
+        self._key = None
+        self._remote = None
 
     def close(self) -> None:
-        """Leave the Ray cluster running (other users may share it)."""
+        """Leave the Ray session; shut it down if RayBackends started it and this is the last one using it."""
+        self._release(shutdown=True)
 
     def __enter__(self):
         return self
@@ -189,7 +322,12 @@ class RayBackend:
 
 
 def make_backend(name: str = "process", workers: int | None = None):
-    """A backend by name: 'serial', 'process' (local pool of ``workers``) or 'ray'."""
+    """A backend by name: 'serial', 'process' (local pool of ``workers``) or 'ray'.
+
+    For 'ray', ``workers`` is the CPU count of a local Ray instance; set
+    ``RAY_ADDRESS`` in the environment to use a running cluster instead
+    (then leave ``workers`` unset). See :class:`RayBackend`.
+    """
     if name == "serial":
         return SerialBackend()
     if name == "process":
