@@ -5,15 +5,23 @@ flight up to landing (``steps`` * time step). Every rate is given in process
 CPU time (``time.process_time``: what one core spends; the machine is shared,
 so this is the fair "one core" measure) and in wall time.
 
-Baseline in the same run (``bare_pybullet_loop``): the simulator's floor for
-the same throw -- the same bodies (spoon on its holder, ball) in the same
-freshly reset client, stepped the same number of times (the spoon present for
-as many steps as in the throw, then removed, as the throw does), with nothing
-but ``stepSimulation`` in the loop (no commands, no read-back, no world
+``throw``: :meth:`ThrowingTask.execute` as a learning run calls it, one throw
+after another in one process (each keeps its spoon and ball for the next throw
+of the same start orientation, see :func:`~kinpractice.tasks.throwing.scene.simulate_throw`).
+``throw_new_world``: the same throw after the world was emptied (spoon and ball
+built anew, as for a learning run's first throw or when every throw starts in
+another orientation); the benchmark checks that both give the same measurements.
+
+Baseline in the same run (``bare_pybullet_loop``): plain pybullet stepping of
+the same throw -- the same bodies (spoon on its holder, ball) in a freshly
+reset client of its own, stepped the same number of times (the spoon present
+for as many steps as in the throw, then removed, and the ball's free flight
+stepped by pybullet, where the throw integrates it in numpy), with nothing but
+``stepSimulation`` and the spoon's commands in the loop (no read-back, no world
 building, no IK, no DMP). ``throw_over_bare_cpu`` says how far the whole task is
-above that floor. ``parts_cpu_ms`` splits a throw into DMP rollout, joint path
-(IK, spline, limits, forward kinematics) and physics (world reset + build +
-stepping + measuring).
+above that loop. ``parts_cpu_ms`` splits a throw into DMP rollout, joint path
+(IK, spline, limits, forward kinematics) and physics (world reset + stepping +
+measuring).
 
 Target (issue 5): at least 50x faster than real time on one core.
 
@@ -29,7 +37,7 @@ import pybullet
 
 from kinpractice.tasks.throwing import ThrowingTask, simulate_throw
 from kinpractice.tasks.throwing._session import fresh_client
-from kinpractice.tasks.throwing.arm_path import plan_joint_path, spoon_chain
+from kinpractice.tasks.throwing.arm_path import default_spoon_chain, plan_joint_path
 from kinpractice.tasks.throwing.spoon import Spoon
 from kinpractice.tasks.throwing.task import DEMO_Q_START
 
@@ -68,7 +76,7 @@ def parts(task, dmp, target_xy, repeats: int, first_seed: int = 0):
         c0 = time.process_time()
         traj = dmp.rollout(dt=dt)
         c1 = time.process_time()
-        path = plan_joint_path(spoon_chain(), np.asarray(traj.t), np.asarray(traj.positions),
+        path = plan_joint_path(default_spoon_chain(), np.asarray(traj.t), np.asarray(traj.positions),
                                np.asarray(traj.quaternions), DEMO_Q_START, ik_rate_hz=task.ik_rate_hz,
                                velocity_margin=task.velocity_margin)
         c2 = time.process_time()
@@ -79,6 +87,26 @@ def parts(task, dmp, target_xy, repeats: int, first_seed: int = 0):
         t_sim.append(c3 - c2)
     ms = lambda v: round(1e3 * float(np.median(v)), 3)  # noqa: E731
     return {"dmp_rollout": ms(t_roll), "joint_path": ms(t_plan), "physics": ms(t_sim)}, path, rec
+
+
+_BARE: list = []
+
+
+def _bare_client(dt: float, solver_iterations: int):
+    """A second DIRECT connection, fully reset, with the throw's engine parameters.
+
+    Separate from the task's own connection, so the baseline does not empty the
+    world the task keeps between throws.
+    """
+    from kinpractice.sim.world import PhysicsSettings, apply_settings
+    from kinpractice.tasks.throwing._session import BoundClient
+
+    if not _BARE:
+        _BARE.append(BoundClient(pybullet.connect(pybullet.DIRECT)))
+    c = _BARE[0]
+    c.empty(full_reset=True)
+    apply_settings(c.client_id, PhysicsSettings(timestep_s=dt, solver_iterations=solver_iterations))
+    return c
 
 
 def bare_loop(task, path, rec, seed: int, repeats: int = 1):
@@ -103,7 +131,7 @@ def bare_loop(task, path, rec, seed: int, repeats: int = 1):
     c_settle = max(2.0 * np.sqrt(k * s.hinge_inertia_kg_m2), c_hinge)
     cpus, walls, steps_only = [], [], []
     for _ in range(repeats):
-        c = fresh_client(dt, scene.solver_iterations)
+        c = _bare_client(dt, scene.solver_iterations)
         spoon = Spoon(c, s, path.quats_wxyz[0], path.positions_m[0], path.quats_wxyz[0], dt, with_visuals=False)
         holder_q = spoon.holder_angles(path.positions_m, path.quats_wxyz)
         targets_q, targets_qd = holder_q.tolist(), np.gradient(holder_q, dt, axis=0).tolist()
@@ -157,10 +185,13 @@ def main(repeats: int = 20) -> dict:
     task.execute(demo.dmp, query)  # warm-up (URDF chain cache, imports, connection)
     dt = task.scene.timestep_s
     cpus, walls, steps, split = [], [], [], {"dmp_rollout": [], "joint_path": [], "physics": []}
+    cold_cpus, cold_walls = [], []
     b_cpus, b_walls, b_steps, b_n = [], [], [], []
-    # Interleaved (throw, its parts, its bare loop) per seed: the machine's load changes
-    # by tens of percent within a minute, so the ratios compare like with like.
+    # Interleaved (throw, its parts, its bare loop, the throw in a new world) per seed:
+    # the machine's load changes by tens of percent within a minute, so the ratios
+    # compare like with like.
     for seed in range(repeats):
+        # As in a learning run: the previous throw (same start pose) left its world.
         c, w, outs = whole_throws(task, demo.dmp, query, 1, first_seed=seed)
         if outs[0].failed:
             raise RuntimeError(f"the benchmark throw failed: {outs[0].failure}")
@@ -171,16 +202,28 @@ def main(repeats: int = 20) -> dict:
         for key, v in parts_ms.items():
             split[key].append(v)
         bc, bw, bs, final = bare_loop(task, path, rec, seed)
-        if not np.array_equal(final, rec.ball_positions_m[-1]):
+        # The throw integrates the ball's flight alone in numpy with pybullet's recurrence;
+        # pybullet's own stepping differs from it by rounding only (an ulp of velocity now
+        # and then, ~1e-15 m per step): 1e-9 m over a few hundred steps says "the same".
+        if not np.allclose(final, rec.ball_positions_m[-1], rtol=0.0, atol=1e-9):
             raise RuntimeError(f"the bare loop is not the throw's computation: ball ends at {final}, "
                                f"the throw's at {rec.ball_positions_m[-1]}")
         b_cpus += bc
         b_walls += bw
         b_steps += bs
         b_n.append(rec.settle_steps + len(rec.t_s))
+        # The same throw in an emptied world (spoon and ball built anew): a learning run's
+        # first throw, or every throw when the start orientation changes from throw to throw.
+        fresh_client(dt, task.scene.solver_iterations)
+        c, w, cold = whole_throws(task, demo.dmp, query, 1, first_seed=seed)
+        if cold[0].measurements != outs[0].measurements:
+            raise RuntimeError("the throw in a new world differs from the throw in the kept world")
+        cold_cpus += c
+        cold_walls += w
     sim = np.array(steps) * dt
     bare_sim = np.array(b_n) * dt
     throw = _rates(sim, cpus, walls)
+    throw_new_world = _rates(sim, cold_cpus, cold_walls)
     bare = _rates(bare_sim, b_cpus, b_walls)
     bare["realtime_factor_cpu_inside_stepSimulation"] = round(float(np.sum(bare_sim) / np.sum(b_steps)), 1)
     per_step_throw = float(np.sum(cpus)) / float(np.sum(steps))
@@ -193,9 +236,10 @@ def main(repeats: int = 20) -> dict:
         "steps_per_throw": sorted(set(steps)),
         "steps_settle": rec.settle_steps,
         "steps_with_spoon_after_settle": rec.spoon_steps,
-        "steps_ball_alone": len(rec.t_s) - rec.spoon_steps,
+        "steps_ball_alone_integrated_in_numpy": len(rec.t_s) - rec.spoon_steps,
         "simulated_s_per_throw_mean": round(float(np.mean(sim)), 4),
         "throw": throw,
+        "throw_new_world": throw_new_world,
         "throw_cpu_us_per_step": round(1e6 * per_step_throw, 1),
         "parts_cpu_ms_median": {k: round(float(np.median(v)), 3) for k, v in split.items()},
         "bare_pybullet_loop": bare,
@@ -206,6 +250,7 @@ def main(repeats: int = 20) -> dict:
         "target_realtime_factor": 50,
         "meets_target_cpu": throw["realtime_factor_cpu"] >= 50,
         "meets_target_wall": throw["realtime_factor_wall"] >= 50,
+        "meets_target_cpu_new_world": throw_new_world["realtime_factor_cpu"] >= 50,
     }
     print(json.dumps(result, indent=2))
     return result

@@ -69,7 +69,8 @@ def test_spoon_flex_matters(flick_records):
 
 def test_reused_connection_gives_the_throw_of_a_new_connection(flick_records):
     # The session empties its connection by removing bodies and keeps the collision
-    # shapes; a picture throw (visual shapes) forces a full reset of the next world.
+    # shapes; a picture throw (visual shapes) forces a full reset of the next world; a
+    # throw like the last one (``again``) resets the spoon and ball that one left.
     # None of it may leak into a throw: bit-identical to a brand-new connection.
     scene = SceneSpec()
     pos, q = overarm_flick(scene.timestep_s)

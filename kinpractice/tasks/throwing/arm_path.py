@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from kinpractice.primitives.quaternion import matrix_from_quaternion, quaternion_from_matrix
+from kinpractice.tasks.throwing._rotation import matrices_from_wxyz, wxyz_from_matrices
 
 #: Spoon frame S in the flange frame F (pure rotation: the grip point is the flange origin).
 SPOON_IN_FLANGE = np.array(
@@ -60,26 +60,33 @@ def spoon_chain(base_position_m=ARM_BASE_POSITION_M):
     return KinematicChain(base_in_world=base, tool_in_flange=SPOON_IN_FLANGE)
 
 
-def _axis_rotations(axis: np.ndarray, angles: np.ndarray) -> np.ndarray:
-    k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
-    a = angles[:, None, None]
-    r = np.zeros((angles.shape[0], 4, 4))
-    r[:, :3, :3] = np.eye(3) + np.sin(a) * k + (1.0 - np.cos(a)) * (k @ k)
-    r[:, 3, 3] = 1.0
-    return r
+def fk_matrices(chain, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Tool positions (n, 3) in metres and rotation matrices (n, 3, 3) for many joint vectors (n, 7).
+
+    The product of transforms of ``KinematicChain.joint_frames``,
+    ``T = B prod_i (O_i Rot(a_i, q_i)) L``, split into rotation and translation
+    (``p_i = p_{i-1} + R_{i-1} o_i``, ``R_i = R_{i-1} O_i Rot(a_i, q_i)``, Rodrigues'
+    formula for ``Rot``) and vectorized over the samples.
+    """
+    f = _fast_ik(chain, _FK_KEY_DAMPING)
+    q = np.asarray(q, dtype=float)
+    sin, cos = np.sin(q)[:, :, None, None], np.cos(q)[:, :, None, None]
+    rot = f.o_r + sin * f.o_k + (1.0 - cos) * f.o_k2  # O_i Rot(a_i, q_i), (n, 7, 3, 3)
+    r = np.broadcast_to(f.base_r, rot.shape[:1] + (3, 3))
+    p = np.broadcast_to(f.base_t, rot.shape[:1] + (3,))
+    for i in range(7):
+        p = p + r @ f.o_t[i]
+        r = r @ rot[:, i]
+    return p + r @ f.tool_t, r @ f.tool_r
 
 
 def fk_batch(chain, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Tool poses for many joint vectors at once: positions (n, 3) m, quaternions (n, 4) (w, x, y, z).
+    """Tool poses for many joint vectors at once: positions (n, 3) m, quaternions (n, 4) (w, x, y, z), w >= 0.
 
-    The same product of transforms as ``KinematicChain.joint_frames``, vectorized over samples.
+    :func:`fk_matrices` with the rotations as quaternions (Shepperd's method).
     """
-    q = np.asarray(q, dtype=float)
-    t = np.broadcast_to(chain.base_in_world, (q.shape[0], 4, 4))
-    for i in range(7):
-        t = t @ chain.origins[i] @ _axis_rotations(chain.axes[i], q[:, i])
-    t = t @ chain.last_to_tool
-    return t[:, :3, 3].copy(), quaternion_from_matrix(t[:, :3, :3])
+    p, r = fk_matrices(chain, q)
+    return p, wxyz_from_matrices(r)
 
 
 def _rotation_error(r_err: np.ndarray) -> tuple[np.ndarray, float]:
@@ -92,8 +99,8 @@ def _rotation_error(r_err: np.ndarray) -> tuple[np.ndarray, float]:
 
 def pose_errors(chain, q, target_p, target_r) -> tuple[np.ndarray, np.ndarray]:
     """Position (m) and orientation (rad) errors of the tool at many joint vectors at once."""
-    p, quat = fk_batch(chain, q)
-    r_err = target_r @ np.swapaxes(matrix_from_quaternion(quat), -1, -2)
+    p, r = fk_matrices(chain, q)
+    r_err = target_r @ np.swapaxes(r, -1, -2)
     v = 0.5 * np.stack([r_err[:, 2, 1] - r_err[:, 1, 2], r_err[:, 0, 2] - r_err[:, 2, 0],
                         r_err[:, 1, 0] - r_err[:, 0, 1]], axis=1)
     angle = np.arctan2(np.linalg.norm(v, axis=1), 0.5 * (np.trace(r_err, axis1=1, axis2=2) - 1.0))
@@ -123,6 +130,9 @@ class FastIK:
             k[i] = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
         self.k = k
         self.k2 = k @ k
+        # O_i K_i and O_i K_i^2: the joint rotations of many samples without a matrix product each.
+        self.o_k = self.o_r @ self.k
+        self.o_k2 = self.o_r @ self.k2
         self.axes = chain.axes
         self.base_r = chain.base_in_world[:3, :3]
         self.base_t = chain.base_in_world[:3, 3]
@@ -135,6 +145,7 @@ class FastIK:
         self.w_col = self.w[:, None]
         self.lam2 = damping_m**2 * np.eye(6)
         self.eye3 = np.eye(3)
+        self._solved: dict = {}
 
     def fk_jacobian(self, q):
         """Tool position (m), rotation matrix and geometric Jacobian (6, 7) at joint angles ``q`` (rad)."""
@@ -188,8 +199,25 @@ class FastIK:
             q = self._update(q, j, e_p, e_o)
         return best
 
+    def solve_cached(self, target_p, target_r, q0, iterations: int = 8):
+        """:meth:`solve`, remembered for the exact same arguments (bit for bit).
+
+        Throws of one learning run often share their start pose (and it gets the
+        long solve); a deterministic function of its arguments can be looked up.
+        """
+        key = (np.asarray(target_p, float).tobytes(), np.asarray(target_r, float).tobytes(),
+               np.asarray(q0, float).tobytes(), int(iterations))
+        hit = self._solved.get(key)
+        if hit is None:
+            if len(self._solved) >= 256:
+                self._solved.clear()
+            hit = self._solved[key] = self.solve(target_p, target_r, q0, iterations=iterations)
+        return hit[0].copy(), hit[1], hit[2]
+
 
 _FAST_IK: dict = {}
+#: Damping key of the FastIK whose precomputed factors :func:`fk_matrices` reads (FK ignores damping).
+_FK_KEY_DAMPING = 0.01
 
 
 def _fast_ik(chain, damping_m: float) -> FastIK:
@@ -201,6 +229,67 @@ def _fast_ik(chain, damping_m: float) -> FastIK:
             _FAST_IK.clear()
         hit = _FAST_IK[key] = (chain, FastIK(chain, damping_m=damping_m))
     return hit[1]
+
+
+def _pchip_edge(h0, h1, m0, m1):
+    """One-sided three-point end slope, kept shape-preserving (Moler, Numerical Computing with MATLAB, 3.6)."""
+    d = ((2.0 * h0 + h1) * m0 - h0 * m1) / (h0 + h1)
+    d = np.where(np.sign(d) != np.sign(m0), 0.0, d)
+    return np.where((np.sign(m0) != np.sign(m1)) & (np.abs(d) > 3.0 * np.abs(m0)), 3.0 * m0, d)
+
+
+def pchip(x, y, t) -> tuple[np.ndarray, np.ndarray]:
+    """Shape-preserving piecewise cubic Hermite interpolation (Fritsch & Carlson 1980) and its derivative.
+
+    The slopes of ``scipy.interpolate.PchipInterpolator``: at interior knots the
+    weighted harmonic mean ``(w1 + w2) / d_k = w1 / m_{k-1} + w2 / m_k``
+    (``w1 = 2 h_k + h_{k-1}``, ``w2 = h_k + 2 h_{k-1}``, ``m`` the secant slopes),
+    0 where the secants change sign or vanish; three-point end slopes
+    (:func:`_pchip_edge`). Evaluated as the cubic Hermite polynomial of each
+    interval, ``y = h00 y_k + h10 h d_k + h01 y_{k+1} + h11 h d_{k+1}`` (s = (t - x_k) / h).
+    Agrees with scipy to rounding (tested); here because building scipy's object costs 0.25 ms.
+
+    Parameters
+    ----------
+    x : array (m,)
+        Increasing knots (m >= 2), seconds.
+    y : array (m, d)
+        Values at the knots.
+    t : array (n,)
+        Evaluation times within [x_0, x_{m-1}].
+
+    Returns
+    -------
+    values, derivatives : arrays (n, d)
+    """
+    x = np.asarray(x, dtype=float)
+    y = np.asarray(y, dtype=float)
+    h = np.diff(x)
+    mk = np.diff(y, axis=0) / h[:, None]
+    d = np.empty_like(y)
+    if x.shape[0] == 2:
+        d[:] = mk[0]
+    else:
+        hc = h[:, None]
+        smk = np.sign(mk)
+        flat = (smk[1:] != smk[:-1]) | (mk[1:] == 0.0) | (mk[:-1] == 0.0)
+        w1 = 2.0 * hc[1:] + hc[:-1]
+        w2 = hc[1:] + 2.0 * hc[:-1]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            whmean = (w1 / mk[:-1] + w2 / mk[1:]) / (w1 + w2)
+            d[1:-1] = np.where(flat, 0.0, 1.0 / whmean)
+        d[0] = _pchip_edge(h[0], h[1], mk[0], mk[1])
+        d[-1] = _pchip_edge(h[-1], h[-2], mk[-1], mk[-2])
+    t = np.asarray(t, dtype=float)
+    k = np.clip(np.searchsorted(x, t, side="right") - 1, 0, x.shape[0] - 2)
+    hk = h[k][:, None]
+    s = ((t - x[k]) / h[k])[:, None]
+    s2 = s * s
+    s3 = s2 * s
+    y0, y1, d0, d1 = y[k], y[k + 1], d[k] * hk, d[k + 1] * hk
+    values = (2.0 * s3 - 3.0 * s2 + 1.0) * y0 + (s3 - 2.0 * s2 + s) * d0 + (3.0 * s2 - 2.0 * s3) * y1 + (s3 - s2) * d1
+    slopes = ((6.0 * s2 - 6.0 * s) * (y0 - y1) + (3.0 * s2 - 4.0 * s + 1.0) * d0 + (3.0 * s2 - 2.0 * s) * d1) / hk
+    return values, slopes
 
 
 @dataclass
@@ -248,8 +337,6 @@ def plan_joint_path(chain, t_s, positions_m, quats_wxyz, q_start, ik_rate_hz: fl
         ``failure`` says why the path cannot be executed (unreachable pose,
         joint position or velocity limit), with the joint and time.
     """
-    from scipy.interpolate import PchipInterpolator
-
     t = np.asarray(t_s, dtype=float)
     n = t.shape[0]
     stride = max(1, int(round(1.0 / (ik_rate_hz * (t[1] - t[0])))))
@@ -258,11 +345,11 @@ def plan_joint_path(chain, t_s, positions_m, quats_wxyz, q_start, ik_rate_hz: fl
         idx = np.append(idx, n - 1)
     solver = _fast_ik(chain, ik_damping)
     lower, upper = chain.lower, chain.upper
-    targets_r = matrix_from_quaternion(quats_wxyz[idx])
+    targets_r = matrices_from_wxyz(quats_wxyz[idx])
     targets_p = positions_m[idx]
     # The start pose gets a long solve, so the path starts in the arm configuration
     # nearest the seed; every later sample is seeded by the previous solution(s).
-    q, pe0, re0 = solver.solve(targets_p[0], targets_r[0], np.asarray(q_start, dtype=float), iterations=300)
+    q, pe0, re0 = solver.solve_cached(targets_p[0], targets_r[0], np.asarray(q_start, dtype=float), iterations=300)
     q_ik = np.empty((len(idx), 7))
     pe = np.empty(len(idx))
     re = np.empty(len(idx))
@@ -287,9 +374,7 @@ def plan_joint_path(chain, t_s, positions_m, quats_wxyz, q_start, ik_rate_hz: fl
         path.failure = (f"IK failed: tool pose at t={t[idx[k]]:.3f} s is unreachable "
                         f"(position error {pe[k] * 1000:.1f} mm, orientation error {np.rad2deg(re[k]):.1f} deg)")
         return path
-    spline = PchipInterpolator(t[idx], q_ik, axis=0)
-    q = spline(t)
-    qd = spline(t, 1)
+    q, qd = pchip(t[idx], q_ik, t)
     lower, upper, vmax = chain.lower, chain.upper, chain.velocity_limits * velocity_margin
     for name, viol in (("below its lower", q < lower - 1e-6), ("above its upper", q > upper + 1e-6),
                        ("faster than its", np.abs(qd) > vmax)):

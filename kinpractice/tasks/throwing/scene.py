@@ -1,4 +1,4 @@
-"""One throw in a fresh pybullet world: spoon on its holder, ball, basket, floor.
+"""One throw in a fresh (or reset) pybullet world: spoon on its holder, ball, basket, floor.
 
 :func:`simulate_throw` drives the spoon frame along a given tool path
 (positions in metres, unit quaternions (w, x, y, z), one sample per simulation
@@ -17,6 +17,13 @@ step), lets the ball fly, and measures release and landing:
   parabola from the last step before the touch. The simulation stops there
   (nothing after landing is measured), so floor and basket need no contact
   dynamics and are pybullet bodies only in pictures (``with_surface_bodies``).
+- *Free flight*: once the ball has left the spoon for good (its drag-free
+  parabola stays clear of the spoon's path), pybullet would step a lone free
+  body, the semi-implicit Euler recurrence ``v_i = v_{i-1} + g dt``,
+  ``x_i = x_{i-1} + v_i dt``; a throw without pictures integrates that
+  recurrence in numpy instead (the same to rounding, 1e-15 m; tested against
+  pybullet stepping) and keeps its spoon and ball for the next throw (reset to
+  rest, bit-identical to a new world; tested).
 
 The ball has ``linearDamping = 0`` and ``angularDamping = 0`` (pybullet's default
 0.04 would be a velocity-proportional drag the projectile model does not have):
@@ -33,7 +40,7 @@ from typing import Callable
 
 import numpy as np
 
-from kinpractice.primitives.quaternion import qrotate
+from kinpractice.tasks.throwing._rotation import matrices_from_wxyz
 from kinpractice.tasks.throwing.flight import Basket, _point_distance, crossing_on_parabola
 from kinpractice.tasks.throwing.spoon import CUP_LINK, HOLDER_JOINTS, Spoon, SpoonSpec, holder_angles
 
@@ -93,8 +100,9 @@ class ThrowRecord:
     """What :func:`simulate_throw` measured. Times in seconds from the start of the motion.
 
     ``settle_steps``: simulation steps of the rest period before the motion;
-    ``spoon_steps``: steps after it with the spoon in the world (the rest of the
-    recorded steps, ``len(t_s) - spoon_steps``, step the free ball alone).
+    ``spoon_steps``: steps after it that pybullet simulated with the spoon (the rest
+    of the recorded steps, ``len(t_s) - spoon_steps``, are the free ball's flight:
+    integrated in numpy, or stepped by pybullet without the spoon in pictures).
     """
 
     landed: bool
@@ -157,6 +165,10 @@ def _clear_of_spoon(p, v, i_next: int, spoon_points: np.ndarray, ball_radius_m: 
     """
     from kinpractice.tasks.throwing.flight import projectile, projectile_floor_landing
 
+    # The parabola starts at p: if p itself is within the clearance, no need to follow it.
+    here = spoon_points[min(i_next, spoon_points.shape[0] - 1)] - np.asarray(p, dtype=float)
+    if np.einsum("ij,ij->i", here, here).min() <= clearance_m * clearance_m:
+        return False
     try:
         _, t_land = projectile_floor_landing(p, v, ball_radius_m, g)
     except ValueError:
@@ -217,7 +229,7 @@ def simulate_throw(
         state became NaN, or the ball did not land within ``max_flight_s``
         after the motion.
     """
-    from kinpractice.tasks.throwing._session import fresh_client
+    from kinpractice.tasks.throwing._session import fresh_client, pybullet_module
 
     positions_m = np.asarray(positions_m, dtype=float)
     quats_wxyz = np.asarray(quats_wxyz, dtype=float)
@@ -235,34 +247,52 @@ def simulate_throw(
                                                  "from its start orientation (holder singularity)")
     # Visual shapes only for pictures (a caller with setup/on_step may render); physics never uses them.
     visuals = with_surface_bodies or setup is not None or on_step is not None
-    c = fresh_client(dt, scene.solver_iterations, for_pictures=visuals)
-    spoon = Spoon(c, scene.spoon, quats_wxyz[0], positions_m[0], quats_wxyz[0], dt, with_visuals=visuals,
-                  start_holder_q=holder_q[0])
-    holder_qd = np.gradient(holder_q, dt, axis=0)
-    if with_surface_bodies:
-        plane = c.createCollisionShape(c.GEOM_PLANE)
-        c.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=plane)
-        if basket is not None:
-            _build_basket(c, basket)
+    # A throw without pictures keeps its spoon and ball for the next throw of the same
+    # scene and start orientation (the spoon's structure holds that orientation, R_ref):
+    # building them costs ~0.5 ms each (pybullet serialises every new body), resetting
+    # their state 0.05 ms, and the throw is the same to the last bit (tested).
+    reuse_key = None if visuals else (scene, quats_wxyz[0].tobytes())
+    c = fresh_client(dt, scene.solver_iterations, for_pictures=visuals, reuse_key=reuse_key)
     # Ball at rest on the cup plate centre, nudged by the placement noise.
     s = scene.spoon
     r = scene.ball_radius_m
     offset_s = np.array([s.cup_half_extents_m[0] + s.handle_length_m, 0.0, s.cup_half_extents_m[2] + r + 1e-4])
     offset_s[:2] += rng.normal(0.0, scene.ball_placement_noise_m, size=2)
-    ball_start = positions_m[0] + qrotate(quats_wxyz[0], offset_s)
-    ball_col = c.cached_shape(("ball", r), lambda: c.createCollisionShape(c.GEOM_SPHERE, radius=r))
-    ball_vis = c.createVisualShape(c.GEOM_SPHERE, radius=r, rgbaColor=[0.9, 0.2, 0.1, 1]) if visuals else -1
-    ball = c.createMultiBody(scene.ball_mass_kg, ball_col, ball_vis, basePosition=ball_start.tolist())
-    c.changeDynamics(ball, -1, linearDamping=0.0, angularDamping=0.0, lateralFriction=scene.ball_friction,
-                     restitution=0.0, rollingFriction=0.0, spinningFriction=0.0)
+    rot0 = matrices_from_wxyz(quats_wxyz[0])
+    ball_start = positions_m[0] + rot0 @ offset_s
+    holder_qd = np.gradient(holder_q, dt, axis=0)
+    if c.kept is not None:
+        spoon, ball = c.kept
+        # Contacts (and their warm-start impulses) between ball and spoon live in
+        # Bullet's pair cache until the broadphase sees the two apart: move the ball
+        # far away and run collision detection (no dynamics), so the throw starts
+        # without any, as in a new world; then put both at rest at the start.
+        c.resetBasePositionAndOrientation(ball, [0.0, 0.0, -100.0], [0.0, 0.0, 0.0, 1.0])
+        c.performCollisionDetection()
+        spoon.reset(holder_q[0])
+        c.resetBasePositionAndOrientation(ball, ball_start.tolist(), [0.0, 0.0, 0.0, 1.0])
+        c.resetBaseVelocity(ball, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0])
+    else:
+        spoon = Spoon(c, scene.spoon, quats_wxyz[0], positions_m[0], quats_wxyz[0], dt, with_visuals=visuals,
+                      start_holder_q=holder_q[0])
+        if with_surface_bodies:
+            plane = c.createCollisionShape(c.GEOM_PLANE)
+            c.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=plane)
+            if basket is not None:
+                _build_basket(c, basket)
+        ball_col = c.cached_shape(("ball", r), lambda: c.createCollisionShape(c.GEOM_SPHERE, radius=r))
+        ball_vis = c.createVisualShape(c.GEOM_SPHERE, radius=r, rgbaColor=[0.9, 0.2, 0.1, 1]) if visuals else -1
+        ball = c.createMultiBody(scene.ball_mass_kg, ball_col, ball_vis, basePosition=ball_start.tolist())
+        c.changeDynamics(ball, -1, linearDamping=0.0, angularDamping=0.0, lateralFriction=scene.ball_friction,
+                         restitution=0.0, rollingFriction=0.0, spinningFriction=0.0)
+    # Kept only if the throw ends in a finite state (set below); else the next one empties the world.
+    c.kept = c.kept_key = None
     if setup is not None:
         setup(c)
     # The loop calls pybullet's functions directly with the client id and keeps the
-    # Python per step to those calls (7 per step while the spoon is simulated, 2 after):
+    # Python per step to those calls (7 per step while the spoon is simulated):
     # everything that can be is computed before the loop or after it, all at once.
-    from kinpractice.sim._silence import import_pybullet
-
-    pb = import_pybullet()
+    pb = pybullet_module()
 
     cid = c.client_id
     step = pb.stepSimulation
@@ -334,6 +364,27 @@ def simulate_throw(
         landing = (i * dt + tau, centre, surface)
         return True
 
+    def free_flight(i0: int, p0, v0) -> None:
+        """Steps i0 .. n_max - 1 of the ball alone from its state (p0, v0) after step i0 - 1."""
+        m = n_max - i0
+        gdt = np.broadcast_to(g * dt, (m, 3)).copy()
+        gdt[0] += v0
+        vel = np.cumsum(gdt, axis=0)
+        dx = vel * dt
+        dx[0] += p0
+        pos = np.cumsum(dx, axis=0)
+        z = pos[:, 2]
+        near = z <= z_floor
+        if has_basket:
+            near |= (z <= z_rim) & ((pos[:, 0] - bx) ** 2 + (pos[:, 1] - by) ** 2 <= near2)
+        start = 0
+        for k in np.flatnonzero(near):
+            ball_p.extend(map(tuple, pos[start:k + 1].tolist()))
+            start = k + 1
+            if touch_down(i0 + k, ball_p[-1]):
+                return
+        ball_p.extend(map(tuple, pos[start:].tolist()))
+
     spoon_points = None
     # Phase 1: the spoon carries the ball and may still touch it.
     i = 0
@@ -367,13 +418,14 @@ def simulate_throw(
         elif last_contact >= 0 and i > last_contact + 10 and (i - last_contact) % 5 == 1:
             # The ball has been free for 10 steps. If its free-flight parabola to the floor
             # stays clear of the spoon's commanded path, the spoon cannot touch it again:
-            # remove the spoon, so the rest of the flight steps the ball alone (several
-            # times cheaper), which does not change the ball's motion.
+            # the rest is the flight of a lone free body (phase 2).
             if spoon_points is None:
-                spoon_points = positions_m[:, None, :] + qrotate(quats_wxyz[:, None, :], np.array(
-                    [[0.0, 0.0, 0.0], [half, 0.0, 0.0], offset_s - np.array([0.0, 0.0, r])]))
+                points_s = np.array([[0.0, 0.0, 0.0], [half, 0.0, 0.0], offset_s - np.array([0.0, 0.0, r])])
+                spoon_points = positions_m[:, None, :] + np.einsum("tij,kj->tki", matrices_from_wxyz(quats_wxyz),
+                                                                   points_s)
             if _clear_of_spoon(p, ball_v[-1], i + 1, spoon_points, r, g, dt):
-                c.removeBody(sid)
+                if visuals:  # pybullet steps the rest of the flight: without the spoon, cheaper
+                    c.removeBody(sid)
                 i += 1
                 break
         z = p[2]
@@ -386,6 +438,16 @@ def simulate_throw(
     # Phase 2: free flight of the ball alone. Semi-implicit Euler without contacts
     # gives x_i = x_{i-1} + v_i dt exactly, so the velocity is read off the positions
     # (after the loop, all at once).
+    if not done and i < n_max and not visuals:
+        # The ball is a lone free body now (nothing can touch it before it lands): pybullet's
+        # step of it is the semi-implicit Euler step v_i = v_{i-1} + g dt, x_i = x_{i-1} + v_i dt,
+        # so the flight is integrated here with the same recurrence (cumulative sums add in
+        # the same order) and pybullet is not stepped again (the spoon stays where it is,
+        # for the next throw). It agrees with pybullet stepping the ball alone to rounding
+        # (pybullet turns g into the spinning ball's frame and back: 1 ulp of velocity now
+        # and then; tests/test_throwing_fast_paths.py compares the two).
+        free_flight(i, np.asarray(ball_p[-1], dtype=float), np.asarray(ball_v[-1], dtype=float))
+        done = True
     while not done and i < n_max:
         step(cid)
         p = get_pose(ball, cid)[0]
@@ -429,4 +491,7 @@ def simulate_throw(
     elif failure is None:
         rec.landed = False
         rec.failure = f"ball did not land within {scene.max_flight_s:g} s after the motion"
+    if reuse_key is not None and np.all(np.isfinite(rec.ball_positions_m)) and np.all(np.isfinite(velocities)):
+        # Any finite end state can be reset (a NaN one could have spread into the spoon's).
+        c.kept, c.kept_key = (spoon, ball), reuse_key
     return rec

@@ -37,9 +37,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial.transform import Rotation
-
-from kinpractice.primitives.quaternion import matrix_from_quaternion, wxyz_from_xyzw, xyzw_from_wxyz
+from kinpractice.primitives.quaternion import wxyz_from_xyzw, xyzw_from_wxyz
+from kinpractice.tasks.throwing._rotation import matrices_from_wxyz, yxz_angles_from_matrices
 
 #: Stability margin: ``sqrt(k / I_unloaded) * dt`` must stay below this.
 MAX_OMEGA_DT = 0.35
@@ -141,7 +140,6 @@ class SpoonSpec:
 HOLDER_JOINTS = (0, 1, 2, 3, 4, 5)
 HANDLE_LINK = 6
 CUP_LINK = 7
-_EULER = "YXZ"  # intrinsic; matches the joint order ry -> rx -> rz
 _HOLDER_MASS_KG = 1e-3
 _HOLDER_INERTIA = (1e-6, 1e-6, 1e-6)
 
@@ -153,8 +151,7 @@ def euler_from_matrices(rel: np.ndarray) -> np.ndarray:
     The decomposition is singular at ``|rx| = pi/2``; callers check
     :func:`max_holder_tilt_rad`.
     """
-    angles = Rotation.from_matrix(rel).as_euler(_EULER)
-    return np.unwrap(angles, axis=0)
+    return np.unwrap(yxz_angles_from_matrices(rel), axis=0)
 
 
 def holder_angles(reference_quat_wxyz, positions_m: np.ndarray, quats_wxyz: np.ndarray) -> np.ndarray:
@@ -163,8 +160,8 @@ def holder_angles(reference_quat_wxyz, positions_m: np.ndarray, quats_wxyz: np.n
     The angles decompose ``R(q) R_ref^T`` (:func:`euler_from_matrices`), ``R_ref``
     the orientation at holder angles 0.
     """
-    r_ref_t = matrix_from_quaternion(np.asarray(reference_quat_wxyz, dtype=float)).T
-    rel = matrix_from_quaternion(quats_wxyz) @ r_ref_t
+    r_ref_t = matrices_from_wxyz(np.asarray(reference_quat_wxyz, dtype=float)).T
+    rel = matrices_from_wxyz(quats_wxyz) @ r_ref_t
     return np.concatenate([np.asarray(positions_m, float), euler_from_matrices(rel)], axis=1)
 
 
@@ -209,15 +206,22 @@ class Spoon:
         c.changeDynamics(self.body_id, CUP_LINK, lateralFriction=0.6, restitution=0.0, rollingFriction=0.0)
         # The hinge is passive: the default velocity motor would hold it rigid.
         c.setJointMotorControl2(self.body_id, CUP_LINK, c.VELOCITY_CONTROL, targetVelocity=0.0, force=0.0)
-        if start_holder_q is not None:
-            q0 = np.asarray(start_holder_q, dtype=float)
-        else:
-            q0 = self.holder_angles(np.asarray(start_position_m, float)[None],
-                                    np.asarray(start_quat_wxyz, float)[None])[0]
-        for j, v in zip(HOLDER_JOINTS, q0):
+        if start_holder_q is None:
+            start_holder_q = self.holder_angles(np.asarray(start_position_m, float)[None],
+                                                np.asarray(start_quat_wxyz, float)[None])[0]
+        self.reset(start_holder_q)
+
+    def reset(self, start_holder_q) -> None:
+        """Put the spoon at rest at holder angles ``start_holder_q`` (6,), the hinge at its rest angle.
+
+        The whole state a throw changes (joint positions and velocities); the
+        motor settings are set again by every throw before its first step.
+        """
+        c = self.client
+        for j, v in zip(HOLDER_JOINTS, np.asarray(start_holder_q, dtype=float)):
             c.resetJointState(self.body_id, j, float(v), 0.0)
-        if spec.elastic:
-            c.resetJointState(self.body_id, CUP_LINK, float(spec.rest_angle_rad), 0.0)
+        if self.spec.elastic:
+            c.resetJointState(self.body_id, CUP_LINK, float(self.spec.rest_angle_rad), 0.0)
 
     # -- construction -------------------------------------------------------
     def _build(self, with_visuals: bool = True) -> int:

@@ -9,7 +9,7 @@ Pipeline of one rollout (:meth:`ThrowingTask.execute`):
    limits of the URDF);
 3. forward kinematics of that joint path gives the spoon pose the arm
    produces; the spoon (on its holder, :mod:`~kinpractice.tasks.throwing.spoon`)
-   follows it in a fresh pybullet world with the ball; floor and basket are
+   follows it in a fresh (or reset, bit-identical) pybullet world with the ball; floor and basket are
    exact surfaces of the landing test
    (:func:`~kinpractice.tasks.throwing.scene.simulate_throw`);
 4. release and landing are measured and the reward of the chosen system is
