@@ -15,11 +15,18 @@ Rows:
 - ``arm_baseline_empty`` / ``arm_reduced``: the default model on the Talos arm
   (bottle welded to the flange, IK path tilting it about its mouth to 100 deg),
   with an empty and a half-full bottle.
+- ``task_execute``: one whole :meth:`PouringTask.execute` (fresh world,
+  settle and tare, F/T before, the DMP tracked, liquid settled, F/T after) of
+  the DMP fitted to the teacher's demonstration at a corner query, what every
+  learner's rollout costs. ``cpu_s_min`` is the best of ``--execute-repeats``
+  identical rollouts (deterministic), the least disturbed by other processes;
+  ``sim_s`` counts the physics steps of one more, untimed, execution.
 
 ``sim_s_per_cpu_s`` divides by this process's CPU time: on a shared machine it
 is the rate one free core would give; ``sim_s_per_wall_s`` is what this run saw.
 
-Usage: python benchmarks/bench_pouring.py [--volumes 0.3 1.0] [--repeats 1]
+Usage: python benchmarks/bench_pouring.py [--volumes 0.3 1.0] [--repeats 1] [--execute-repeats 3]
+       [--rows stand arm task]
 """
 
 from __future__ import annotations
@@ -164,25 +171,82 @@ def arm_rollout(volume_l: float, pour_deg: float, seed: int = 0):
         }
 
 
+def task_execute_rollout(volume_l: float, repeats: int, seed: int = 0):
+    """CPU time of PouringTask.execute for the DMP of the teacher's demonstration at the (x_min, y_min, v) corner."""
+    from kinpractice.sim.world import World
+    from kinpractice.tasks.pouring.task import PouringTask, fit_demonstration
+
+    task = PouringTask()
+    query = np.array([task.config.x_range_m[0], task.config.y_range_m[0], volume_l])
+    t0 = time.process_time()
+    dmp = fit_demonstration(task.demonstrate(query, seed=seed))
+    demo_cpu = time.process_time() - t0
+    cpu, wall, outcomes = [], [], []
+    for _ in range(repeats):
+        t0, c0 = time.perf_counter(), time.process_time()
+        outcomes.append(task.execute(dmp, query, seed=seed))
+        cpu.append(time.process_time() - c0)
+        wall.append(time.perf_counter() - t0)
+    # The rollout is deterministic: count its physics steps once more, outside the timed runs.
+    steps = {"n": 0}
+    original = World.step
+
+    def counting_step(self, n: int = 1) -> None:
+        steps["n"] += int(n)
+        original(self, n)
+
+    World.step = counting_step
+    try:
+        counted = task.execute(dmp, query, seed=seed)
+    finally:
+        World.step = original
+    out = outcomes[0]
+    if any(o.reward != out.reward or o.measurements != out.measurements for o in outcomes[1:] + [counted]):
+        raise RuntimeError("PouringTask.execute is not deterministic for one seed: the timing rows are not comparable")
+    sim_s = steps["n"] * task.config.timestep_s
+    cpu_min, wall_min = min(cpu), min(wall)
+    return {
+        "query": query.tolist(), "seed": seed, "demonstration_cpu_s": round(demo_cpu, 3),
+        "reward": out.reward, "failure": out.failure,
+        "glass_l": out.measurements.get("glass_l"), "spill_l": out.measurements.get("spill_l"),
+        "tracked_steps": int(len(out.trajectory["t"])), "physics_steps": steps["n"], "sim_s": round(sim_s, 3),
+        "repeats": repeats, "cpu_s": [round(c, 3) for c in cpu], "cpu_s_min": round(cpu_min, 3),
+        "cpu_s_median": round(float(np.median(cpu)), 3), "wall_s_min": round(wall_min, 3),
+        "sim_s_per_cpu_s": round(sim_s / cpu_min, 2), "sim_s_per_wall_s": round(sim_s / wall_min, 2),
+    }
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--volumes", type=float, nargs="+", default=[0.3, 1.0], help="bottle fills, litres")
     ap.add_argument("--repeats", type=int, default=1)
+    ap.add_argument("--execute-repeats", type=int, default=3, help="timed PouringTask.execute runs per volume")
+    ap.add_argument("--rows", nargs="+", choices=("stand", "arm", "task"), default=["stand", "arm", "task"],
+                    help="row groups: stand (kinematic holder), arm (IK path on the arm), task (PouringTask.execute)")
     args = ap.parse_args()
+    if args.repeats < 1 or args.execute_repeats < 1:
+        raise SystemExit("--repeats and --execute-repeats must be >= 1")
     # pybullet's C code prints to file descriptor 1 ("argv[0]=" per BulletClient): keep stdout for the JSON only.
     json_out = os.fdopen(os.dup(1), "w")
     os.dup2(2, 1)
     client = p.connect(p.DIRECT)
     rows = []
     for _ in range(args.repeats):
-        rows.append({"name": "baseline_empty", **rollout(client, 0.0, "reduced", BottleShape(), 0.002, 110.0)})
-        for v in args.volumes:
-            rows.append({"name": "reduced_pour_0.2l", **rollout(client, v, "reduced", BottleShape(), 0.002, angle_pouring(v))})
-            rows.append({"name": "reduced_overpour_110deg", **rollout(client, v, "reduced", BottleShape(), 0.002, 110.0)})
-        rows.append({"name": "all_particle", **rollout(client, 0.12, "particles", REFERENCE_JAR, 0.001, 110.0)})
-        rows.append({"name": "arm_baseline_empty", **arm_rollout(0.0, 100.0)})
-        rows.append({"name": "arm_reduced", **arm_rollout(0.5, 100.0)})
+        if "stand" in args.rows:
+            rows.append({"name": "baseline_empty", **rollout(client, 0.0, "reduced", BottleShape(), 0.002, 110.0)})
+            for v in args.volumes:
+                rows.append({"name": "reduced_pour_0.2l",
+                             **rollout(client, v, "reduced", BottleShape(), 0.002, angle_pouring(v))})
+                rows.append({"name": "reduced_overpour_110deg",
+                             **rollout(client, v, "reduced", BottleShape(), 0.002, 110.0)})
+            rows.append({"name": "all_particle", **rollout(client, 0.12, "particles", REFERENCE_JAR, 0.001, 110.0)})
+        if "arm" in args.rows:
+            rows.append({"name": "arm_baseline_empty", **arm_rollout(0.0, 100.0)})
+            rows.append({"name": "arm_reduced", **arm_rollout(0.5, 100.0)})
     p.disconnect(client)
+    if "task" in args.rows:
+        for v in args.volumes:
+            rows.append({"name": "task_execute", **task_execute_rollout(v, args.execute_repeats)})
     print(json.dumps({"cpu_count": os.cpu_count(), "load_avg_1min": os.getloadavg()[0], "rollouts": rows}, indent=1),
           file=json_out, flush=True)
 

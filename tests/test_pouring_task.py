@@ -89,6 +89,38 @@ def test_execute_is_deterministic(task, demo):
     np.testing.assert_array_equal(second.trajectory["q"], first.trajectory["q"])
 
 
+def test_scene_without_renderer_has_the_same_physics(task, demo):
+    """execute() builds its scene with renderable=False (faster body creation); nothing physical may change."""
+    from kinpractice.tasks.pouring.particles import GLASS
+    from kinpractice.tasks.pouring.task import PouringScene
+
+    _, dmp, _ = demo
+    traj = dmp.rollout(dt=task.config.dmp_dt_s, duration=dmp.tau, y0=task.home_joint_angles())
+    runs = []
+    for renderable in (True, False):
+        with PouringScene(task.config, QUERY[:2], QUERY[2], 0, renderable=renderable) as scene:
+            scene.settle_and_tare()
+            result = scene.arm.track(traj.t, traj.y, traj.yd)
+            scene.settle_liquid()
+            pool = scene.physics.pool
+            static = np.flatnonzero(pool.static)
+            runs.append({
+                "q": result.q, "qd": result.qd, "state": pool.state.copy(), "scale_kg": scene.scale.read_kg(),
+                "positions": pool.positions(np.arange(pool.n_released)), "static": static,
+                "static_state": pool.state[static], "static_speeds": pool.speeds(static),
+            })
+    with_renderer, without = runs
+    for key in ("q", "qd", "state", "positions", "static"):
+        np.testing.assert_array_equal(with_renderer[key], without[key])
+    assert with_renderer["scale_kg"] == without["scale_kg"]
+    # The demonstration pours ~0.2 l: about 100 particles released, most frozen in the glass.
+    assert len(with_renderer["positions"]) >= 90 and len(with_renderer["static"]) >= 50
+    # settle_liquid leaves frozen particles out of its rest test because they are in the
+    # glass and have exactly zero velocity (static bodies are never integrated).
+    assert np.all(with_renderer["static_state"] == GLASS)
+    assert np.all(with_renderer["static_speeds"] == 0.0)
+
+
 def test_movement_record_round_trip(task, demo, tmp_path):
     from kinpractice.knowledge import KnowledgeBase
 

@@ -346,6 +346,7 @@ class Arm:
         qd=None,
         on_step: Callable[[float], bool | None] | None = None,
         settle_s: float = 0.0,
+        on_step_state: Callable[[float, np.ndarray, np.ndarray], bool | None] | None = None,
     ) -> TrackResult:
         """Follow a joint trajectory in position mode.
 
@@ -364,6 +365,12 @@ class Arm:
             Called after every step with the time since start; returning True stops early.
         settle_s : float
             Extra seconds holding the final sample after the trajectory ends.
+        on_step_state : callable(t, q, qd) -> bool, optional
+            Like ``on_step``, but also given the joint angles (rad) and
+            velocities (rad/s) this step just measured, (7,) arrays that are
+            rows of the result (read them, do not modify them): a caller that
+            checks the joint state needs no second ``getJointStates``.
+            Called after ``on_step``; returning True stops early.
 
         Raises
         ------
@@ -406,7 +413,9 @@ class Arm:
             states = c.getJointStates(body, joints)
             qs[k] = [s[0] for s in states]
             qds[k] = [s[1] for s in states]
-            if on_step is not None and on_step((k + 1) * dt):
+            if (on_step is not None and on_step((k + 1) * dt)) or (
+                on_step_state is not None and on_step_state((k + 1) * dt, qs[k], qds[k])
+            ):
                 stopped = True
                 done = k + 1
                 break

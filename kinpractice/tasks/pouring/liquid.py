@@ -151,6 +151,16 @@ class _Tables:
     levels: np.ndarray  # (nt, ns) metres, increasing per row
     volumes: np.ndarray  # (nt, ns) cubic metres, nondecreasing per row
     capacity: np.ndarray  # (nt,) V_cap cubic metres
+    # Python-float copies for the per-step lookups: numpy scalar indexing and
+    # arithmetic cost ~10x more per operation; IEEE double arithmetic gives the same bits.
+    theta_step: float = field(init=False)
+    thetas_list: list = field(init=False)
+    capacity_list: list = field(init=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "theta_step", float(self.thetas[1] - self.thetas[0]))
+        object.__setattr__(self, "thetas_list", self.thetas.tolist())
+        object.__setattr__(self, "capacity_list", self.capacity.tolist())
 
     def __deepcopy__(self, memo):
         # Read-only lookup tables: copies of a ReducedLiquid (forward models) share them.
@@ -177,10 +187,12 @@ def lip_height_m(shape: BottleShape, theta: float) -> float:
 
 
 def _row_blend(tables: _Tables, theta: float) -> tuple[int, float]:
+    """Row i of the theta grid below theta and the blend weight a in [0, 1] towards row i + 1."""
     theta = min(max(float(theta), 0.0), np.pi)
-    step = tables.thetas[1] - tables.thetas[0]
-    i = min(int(theta / step), len(tables.thetas) - 2)
-    return i, (theta - tables.thetas[i]) / step
+    step = tables.theta_step
+    thetas = tables.thetas_list
+    i = min(int(theta / step), len(thetas) - 2)
+    return i, (theta - thetas[i]) / step
 
 
 def capacity_below_lip_l(shape: BottleShape, theta: float) -> float:
@@ -190,7 +202,8 @@ def capacity_below_lip_l(shape: BottleShape, theta: float) -> float:
 
 def _capacity_l(t: _Tables, theta: float) -> float:
     i, a = _row_blend(t, theta)
-    return float(((1 - a) * t.capacity[i] + a * t.capacity[i + 1]) / M3_PER_L)
+    cap = t.capacity_list
+    return ((1 - a) * cap[i] + a * cap[i + 1]) / M3_PER_L
 
 
 def free_surface_level_m(shape: BottleShape, theta: float, volume_l: float) -> float:
@@ -210,6 +223,16 @@ _MOUTH_QUAD = 48
 _MOUTH_PHI = (np.arange(_MOUTH_QUAD) + 0.5) / _MOUTH_QUAD * np.pi - np.pi / 2
 
 
+@lru_cache(maxsize=8)
+def _mouth_quadrature(radius_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """Abscissae x (m) across a mouth of radius r and their chord weights 2 r^2 cos^2(phi) dphi (m^2), read-only."""
+    x = radius_m * np.sin(_MOUTH_PHI)
+    chord_dx = 2.0 * radius_m * radius_m * np.cos(_MOUTH_PHI) ** 2 * (np.pi / _MOUTH_QUAD)
+    x.setflags(write=False)
+    chord_dx.setflags(write=False)
+    return x, chord_dx
+
+
 def mouth_outflow(shape: BottleShape, theta: float, level_m: float, discharge_coefficient: float = 0.4):
     """Orifice outflow through the wetted mouth.
 
@@ -227,17 +250,16 @@ def mouth_outflow(shape: BottleShape, theta: float, level_m: float, discharge_co
     speed_m_s : float
         Mean speed through the wetted mouth, Q / A_wet, metres per second.
     """
-    r = shape.mouth_radius_m
-    x = r * np.sin(_MOUTH_PHI)
-    chord_dx = 2.0 * r * r * np.cos(_MOUTH_PHI) ** 2 * (np.pi / _MOUTH_QUAD)
+    x, chord_dx = _mouth_quadrature(shape.mouth_radius_m)
     depth = level_m - (-x * np.sin(theta) + shape.mouth_z_m * np.cos(theta))
     wet = depth > 0.0
     flux = chord_dx * np.sqrt(2.0 * GRAVITY_M_S2 * np.where(wet, depth, 0.0))
-    q = float(discharge_coefficient * flux.sum())
+    total = flux.sum()
+    q = float(discharge_coefficient * total)
     if q <= 0.0:
         return 0.0, x, np.zeros_like(x), 0.0
     # Continuity across the wetted mouth: mean through-velocity Q / A_wet.
-    return q, x, flux / flux.sum(), q / float(chord_dx[wet].sum())
+    return q, x, flux / total, q / float(chord_dx[wet].sum())
 
 
 @dataclass

@@ -225,16 +225,15 @@ class ParticlePool:
     # ------------------------------------------------------------------ queries
     def positions(self, indices: np.ndarray) -> np.ndarray:
         """World positions of the given particles, metres, shape (n, 3)."""
-        return np.array(
-            [p.getBasePositionAndOrientation(int(self.ids[i]), physicsClientId=self.client)[0] for i in indices],
-            dtype=float,
-        ).reshape(-1, 3)
+        get, c = p.getBasePositionAndOrientation, self.client
+        bodies = self.ids[np.asarray(indices, dtype=int)].tolist()
+        return np.array([get(b, physicsClientId=c)[0] for b in bodies], dtype=float).reshape(-1, 3)
 
     def speeds(self, indices: np.ndarray) -> np.ndarray:
         """Linear speeds of the given particles, metres per second, shape (n,)."""
-        v = np.array(
-            [p.getBaseVelocity(int(self.ids[i]), physicsClientId=self.client)[0] for i in indices], dtype=float
-        ).reshape(-1, 3)
+        get, c = p.getBaseVelocity, self.client
+        bodies = self.ids[np.asarray(indices, dtype=int)].tolist()
+        v = np.array([get(b, physicsClientId=c)[0] for b in bodies], dtype=float).reshape(-1, 3)
         return np.sqrt(np.einsum("ij,ij->i", v, v))
 
     def counts(self) -> dict[str, int]:

@@ -280,7 +280,10 @@ class PouringPhysics:
     # ------------------------------------------------------------------ geometry
     def bottle_frame(self):
         """Bottle frame (origin: inside-bottom centre) in the world: position (3,), rotation (3, 3)."""
-        pos, orn = p.getBasePositionAndOrientation(self.bottle_body, physicsClientId=self.client)
+        return self._frame_from_pose(*p.getBasePositionAndOrientation(self.bottle_body, physicsClientId=self.client))
+
+    def _frame_from_pose(self, pos, orn):
+        """Bottle frame from the body's pybullet base pose (centre of mass, quaternion (x, y, z, w))."""
         rot = np.asarray(p.getMatrixFromQuaternion(orn)).reshape(3, 3)
         return np.asarray(pos) - rot @ self.bottle_com_local_m, rot
 
@@ -292,8 +295,7 @@ class PouringPhysics:
 
     def tilt_rad(self) -> float:
         """Angle of the bottle axis from the world vertical, radians: arccos(R_zz), R_zz = 1 - 2 (x^2 + y^2)."""
-        x, y, _, _ = p.getBasePositionAndOrientation(self.bottle_body, physicsClientId=self.client)[1]
-        return float(np.arccos(min(1.0, max(-1.0, 1.0 - 2.0 * (x * x + y * y)))))
+        return _tilt_from_quat_xyzw(p.getBasePositionAndOrientation(self.bottle_body, physicsClientId=self.client)[1])
 
     def _inside_bottle(self, positions: np.ndarray) -> np.ndarray:
         origin, rot = self.bottle_frame()
@@ -336,12 +338,16 @@ class PouringPhysics:
         """Release particles for this step's outflow and update the bottle mass (reduced mode)."""
         if self.liquid is None:
             return
-        theta = self.tilt_rad()
-        n, out = self.liquid.step(theta, self.time_step_s)
+        # One read of the bottle pose serves the tilt, the mouth frame and the velocity transfer.
+        com, orn = p.getBasePositionAndOrientation(self.bottle_body, physicsClientId=self.client)
+        n, out = self.liquid.step(_tilt_from_quat_xyzw(orn), self.time_step_s)
         if n == 0:
             return
         _, x_q, weights, speed = out
-        origin, rot = self.bottle_frame()
+        origin, rot = self._frame_from_pose(com, orn)
+        # The bottle is not moved while its particles are placed: one velocity read for the whole batch.
+        lin, ang = p.getBaseVelocity(self.bottle_body, physicsClientId=self.client)
+        lin, com = np.asarray(lin), np.asarray(com)
         up_b = rot.T @ np.array([0.0, 0.0, 1.0])
         horiz = np.hypot(up_b[0], up_b[1])
         d = -up_b[:2] / horiz if horiz > 1e-9 else np.array([1.0, 0.0])
@@ -355,7 +361,8 @@ class PouringPhysics:
             y = self.rng.uniform(-0.7, 0.7) * half_chord
             local = np.array([d[0] * x + perp[0] * y, d[1] * x + perp[1] * y, z_m + self.pool.radius_m + 0.001])
             world = origin + rot @ local
-            vel = axis_w * speed + self.bottle_velocity(world)
+            # Rigid-body velocity of the release point (as bottle_velocity computes it).
+            vel = axis_w * speed + (lin + np.cross(ang, world - com))
             self.pool.release(world, vel, self.time_s)
         self._set_bottle_mass()
 
@@ -376,14 +383,21 @@ class PouringPhysics:
     def _classify(self) -> None:
         self._classified_at_step = self.n_steps
         pool = self.pool
-        gpos, gorn = p.getBasePositionAndOrientation(self.glass_body, physicsClientId=self.client)
-        if self._glass_rest_pose is not None and self._glass_moved(gpos, gorn):
-            self._unfreeze_all()
-        grot = np.asarray(p.getMatrixFromQuaternion(gorn), dtype=float).reshape(3, 3)
-        candidates = (pool.state == pt.FLIGHT) | (pool.state == pt.GLASS) | (pool.state == pt.BOTTLE)
-        live = np.flatnonzero(candidates & ~pool.static)
+        glass_pose = None
+        if self._glass_rest_pose is not None:
+            glass_pose = p.getBasePositionAndOrientation(self.glass_body, physicsClientId=self.client)
+            if self._glass_moved(*glass_pose):
+                self._unfreeze_all()
+        # Particles are released in index order: only the first n_released ever left PARKED.
+        n = pool.n_released
+        state = pool.state[:n]
+        live = np.flatnonzero(((state == pt.FLIGHT) | (state == pt.GLASS) | (state == pt.BOTTLE)) & ~pool.static[:n])
         if len(live) == 0:
             return
+        if glass_pose is None:
+            glass_pose = p.getBasePositionAndOrientation(self.glass_body, physicsClientId=self.client)
+        gpos, gorn = glass_pose
+        grot = np.asarray(p.getMatrixFromQuaternion(gorn), dtype=float).reshape(3, 3)
         pos = pool.positions(live)
         in_glass = glass_contents_mask(pos, gpos, grot, self.glass_shape)
         new = np.full(len(live), pt.FLIGHT, dtype=np.int8)
@@ -391,31 +405,37 @@ class PouringPhysics:
             new[self._inside_bottle(pos)] = pt.BOTTLE
         new[in_glass] = pt.GLASS
         pool.state[live] = new
-        moving = live[(new == pt.FLIGHT) | (new == pt.GLASS)]
+        is_moving = (new == pt.FLIGHT) | (new == pt.GLASS)
+        moving = live[is_moving]
         if len(moving) == 0:
             return
-        speeds = pool.speeds(moving)
-        resting = speeds < np.where(pool.state[moving] == pt.GLASS, self.settle_speed_m_s, 0.02)
-        pool.rest_since_s[moving[~resting]] = np.inf
-        newly = moving[resting & ~np.isfinite(pool.rest_since_s[moving])]
-        pool.rest_since_s[newly] = self.time_s
-        rest_time = self.time_s - pool.rest_since_s
+        new_moving = new[is_moving]
+        glass_moving = new_moving == pt.GLASS
+        resting = pool.speeds(moving) < np.where(glass_moving, self.settle_speed_m_s, 0.02)
+        # Rest clocks: reset while moving, started when a particle first comes to rest.
+        since = pool.rest_since_s[moving]
+        since[~resting] = np.inf
+        since[resting & ~np.isfinite(since)] = self.time_s
+        pool.rest_since_s[moving] = since
+        rest_time = self.time_s - since
         if self.freeze_settled:
-            for i in moving[(pool.state[moving] == pt.GLASS) & (rest_time[moving] >= self.settle_time_s)]:
+            for i in moving[glass_moving & (rest_time >= self.settle_time_s)]:
                 self._freeze_in_glass(int(i), gpos, gorn)
-        flying = live[new == pt.FLIGHT]
-        if len(flying) == 0:
+        is_flying = new_moving == pt.FLIGHT
+        if not is_flying.any():
             return
+        flying = moving[is_flying]
         touched = set()
         for g in self.ground_bodies:
             for c in p.getContactPoints(bodyA=g, physicsClientId=self.client):
                 i = pool.index_of(c[2])
                 if i is not None:
                     touched.add(i)
-        fz = pos[new == pt.FLIGHT, 2]
-        for j, i in enumerate(flying):
-            if int(i) in touched or rest_time[i] >= self.rest_spill_s or fz[j] < -0.5:
-                pool.spill(int(i))
+        spill = (rest_time[is_flying] >= self.rest_spill_s) | (pos[new == pt.FLIGHT, 2] < -0.5)
+        if touched:
+            spill |= np.array([int(i) in touched for i in flying], dtype=bool)
+        for i in flying[spill]:
+            pool.spill(int(i))
 
     def _glass_moved(self, gpos, gorn) -> bool:
         pos0, orn0 = self._glass_rest_pose
@@ -490,6 +510,12 @@ class StandScene:
     def settle(self, seconds: float) -> None:
         for _ in range(int(round(seconds / self.physics.time_step_s))):
             self.step()
+
+
+def _tilt_from_quat_xyzw(orn) -> float:
+    """Angle of a body's z axis from the world vertical, radians: arccos(R_zz), R_zz = 1 - 2 (x^2 + y^2)."""
+    x, y = orn[0], orn[1]
+    return float(np.arccos(min(1.0, max(-1.0, 1.0 - 2.0 * (x * x + y * y)))))
 
 
 def _pybullet_quat_from_matrix(rot: np.ndarray) -> list[float]:

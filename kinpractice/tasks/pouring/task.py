@@ -100,6 +100,21 @@ def _home_joint_angles(config: PouringConfig) -> tuple[float, ...]:
     return tuple(float(v) for v in result.q)
 
 
+def _unload_renderer(client: int) -> None:
+    """Unload the TinyRenderer plugin of a fresh pybullet client (nothing can be drawn in it afterwards).
+
+    ``loadPlugin`` of a plugin that is already loaded returns its id; the
+    silencing covers a pybullet build without it (warnings on stdout, id -1).
+    """
+    from kinpractice.sim._silence import c_stdout_silenced, import_pybullet
+
+    pybullet = import_pybullet()
+    with c_stdout_silenced():
+        plugin = pybullet.loadPlugin("tinyRendererPlugin", physicsClientId=client)
+    if plugin >= 0:
+        pybullet.unloadPlugin(plugin, physicsClientId=client)
+
+
 def _home_lip(config: PouringConfig, shape) -> np.ndarray:
     """Lip position with the bottle upright at home: flange position minus grasp height plus the lip offset."""
     from kinpractice.tasks.pouring.teacher import bottle_rotation
@@ -118,9 +133,18 @@ class PouringScene:
     volume_l : float
     seed : int
         Seeds the liquid's release positions across the mouth.
+    renderable : bool
+        False for a scene no camera will look at (a learner's rollout): the
+        client's TinyRenderer plugin is unloaded before any body is created
+        and the particles get no visual shape. pybullet converts the shapes
+        of every new body for that renderer, which made a particle cost
+        0.26 ms of CPU to create instead of 0.02 ms and the scene 55 ms to
+        build instead of 40 ms (measured); camera images of such a scene are
+        black. The physics does not depend on it (same bits, tested).
     """
 
-    def __init__(self, config: PouringConfig, glass_xy_m, volume_l: float, seed: int = 0):
+    def __init__(self, config: PouringConfig, glass_xy_m, volume_l: float, seed: int = 0,
+                 renderable: bool = True):
         from kinpractice.sim import Arm, PhysicsSettings, World
         from kinpractice.sim.ft_sensor import WristFTSensor
         from kinpractice.primitives.quaternion import quaternion_from_matrix
@@ -138,6 +162,8 @@ class PouringScene:
                                                     solver_iterations=config.solver_iterations), ground=False)
         try:
             cid = self.world.client_id
+            if not renderable:
+                _unload_renderer(cid)
             floor, table = add_floor_and_table(cid, config.table_center_xy_m, config.table_half_xy_m,
                                                config.table_top_z_m)
             self.scale = Scale(cid, (*self.glass_xy_m, config.table_top_z_m), ScaleShape())
@@ -156,7 +182,7 @@ class PouringScene:
                 client=cid, bottle_body=self.bottle_body, bottle_shape=self.bottle_shape, volume_l=self.volume_l,
                 glass_body=self.glass_body, glass_shape=self.glass_shape, scale=self.scale,
                 ground_bodies=(floor, table, self.scale.base, self.scale.pan), unit_volume_l=config.unit_volume_l,
-                seed=seed, time_step_s=config.timestep_s,
+                seed=seed, time_step_s=config.timestep_s, particle_visuals=renderable,
             )
             self.world.add_pre_step(self.physics.pre_step)
             self.world.add_post_step(self.physics.post_step)
@@ -181,13 +207,26 @@ class PouringScene:
 
     # ------------------------------------------------------------------ health
     def broken_reason(self) -> str | None:
-        """Why the episode is broken (NaN state, exploding joints, bottle dropped), or None."""
+        """Why the episode is broken (NaN state, exploding joints, bottle dropped), or None.
+
+        Reads the joint state and the bottle pose from the simulator; a
+        caller that already holds the joint state uses
+        :meth:`joint_broken_reason` and :meth:`grasp_broken_reason`.
+        """
         q, qd = self.arm.joint_state()
+        return self.joint_broken_reason(q, qd) or self.grasp_broken_reason()
+
+    def joint_broken_reason(self, q: np.ndarray, qd: np.ndarray) -> str | None:
+        """Why the joint state (q rad, qd rad/s) is broken (non-finite, |qd| above 3x the limit), or None."""
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
             return "non-finite joint state (the simulation blew up)"
         if np.any(np.abs(qd) > 3.0 * self.arm.velocity_limits):
             j = int(np.argmax(np.abs(qd) / self.arm.velocity_limits))
             return f"exploding joint velocity: {self.arm.joint_names[j]} at {qd[j]:.2f} rad/s"
+        return None
+
+    def grasp_broken_reason(self) -> str | None:
+        """"bottle dropped" if the bottle is more than 2 cm from where the grasp holds it, or None."""
         origin, _ = self.physics.bottle_frame()
         expected = (self.arm.flange_matrix() @ self._bottle_in_flange)[:3, 3]
         gap = float(np.linalg.norm(origin - expected))
@@ -222,9 +261,11 @@ class PouringScene:
         while waited < self.config.max_settle_s:
             self.world.step(12)
             waited += 12 * dt
-            moving = np.flatnonzero((pool.state == pt.FLIGHT) | (pool.state == pt.GLASS))
             if self.physics.liquid.last_flow_m3_s > 0:
                 continue
+            # Particles frozen in the glass (static, always in state GLASS) have exactly zero
+            # velocity: leaving them out of the maximum changes no decision and saves a read each.
+            moving = np.flatnonzero(((pool.state == pt.FLIGHT) | (pool.state == pt.GLASS)) & ~pool.static)
             if len(moving) == 0 or np.max(pool.speeds(moving)) < self.config.rest_speed_m_s:
                 if not np.any(pool.state == pt.FLIGHT):
                     break
@@ -241,6 +282,46 @@ class PouringScene:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+#: Seconds between two checks that the bottle is still in the grasp during a rollout.
+GRASP_CHECK_S = 0.05
+
+
+class _RolloutMonitor:
+    """``on_step_state`` of :meth:`Arm.track` in a rollout: records the tilt, stops a broken rollout.
+
+    Every step: the bottle tilt (radians) is appended to ``tilt``, and the
+    joint state that ``track`` just read is checked (non-finite, exploding
+    velocity; :meth:`PouringScene.joint_broken_reason`), so those breaks stop
+    the rollout at the step they happen. Every ``GRASP_CHECK_S`` seconds (12
+    steps at 240 Hz) the bottle is checked against the grasp
+    (:meth:`PouringScene.grasp_broken_reason`): it reads the bottle and
+    gripper poses and costs about six joint checks, and a dropped bottle
+    stays dropped, so a rollout whose bottle slips out is detected at most
+    ``GRASP_CHECK_S`` seconds later (it fails with R = 0 either way; only
+    the recorded trajectory is up to 11 steps longer and the reported gap
+    larger). None of the checks changes the simulation: they only read it.
+    """
+
+    def __init__(self, scene: PouringScene):
+        self.scene = scene
+        self.tilt: list[float] = []
+        self.reason: str | None = None
+        self._tilt_rad = scene.physics.tilt_rad
+        self._velocity_bound = 3.0 * scene.arm.velocity_limits
+        self._grasp_every = max(1, int(round(GRASP_CHECK_S / scene.world.timestep_s)))
+        self._steps = 0
+
+    def __call__(self, t: float, q: np.ndarray, qd: np.ndarray) -> bool:
+        self.tilt.append(self._tilt_rad())
+        self._steps += 1
+        # One cheap test for the common healthy case; NaN fails "<=", so it is caught here too.
+        if not (np.isfinite(q).all() and (np.abs(qd) <= self._velocity_bound).all()):
+            self.reason = self.scene.joint_broken_reason(q, qd)
+        elif self._steps % self._grasp_every == 0:
+            self.reason = self.scene.grasp_broken_reason()
+        return self.reason is not None
 
 
 def reward_eq7(glass_l: float, spill_l: float, target_l: float = TARGET_L) -> float:
@@ -320,6 +401,12 @@ class PouringTask:
         tracked with the arm's position controller, then the arm holds until
         the liquid is at rest. R uses the scale and the static wrist force
         before and after, both at rest (module docstring).
+
+        A rollout that breaks ends with R = 0 and a reason: a non-finite or
+        exploding joint state stops it at the step it appears; a bottle
+        slipping out of the grasp is checked every ``GRASP_CHECK_S`` = 50 ms
+        and at the end of the movement, so it is detected at most 50 ms
+        after it happens (see :class:`_RolloutMonitor`).
         """
         q = self.check_query(query)
         try:
@@ -343,24 +430,18 @@ class PouringTask:
         )
         if reason is not None:
             return Outcome(0.0, {}, {"t": traj.t, "q_des": traj.y}, "joint limits: " + reason)
-        with PouringScene(cfg, q[:2], q[2], seed) as scene:
+        # No camera looks at a rollout: build it without the renderer (faster, same physics).
+        with PouringScene(cfg, q[:2], q[2], seed, renderable=False) as scene:
             scene.settle_and_tare()
             force_before = scene.static_force_n()
-            tilt: list[float] = []
-            broken: dict[str, str] = {}
-
-            def on_step(t: float) -> bool:
-                tilt.append(scene.physics.tilt_rad())
-                reason = scene.broken_reason()
-                if reason is not None:
-                    broken["reason"] = reason
-                    return True
-                return False
-
-            result = scene.arm.track(traj.t, traj.y, traj.yd, on_step=on_step)
-            trajectory = {"t": result.t, "q": result.q, "q_des": result.q_des, "tilt_rad": np.asarray(tilt)}
-            if broken:
-                return Outcome(0.0, {}, trajectory, broken["reason"])
+            monitor = _RolloutMonitor(scene)
+            result = scene.arm.track(traj.t, traj.y, traj.yd, on_step_state=monitor)
+            if monitor.reason is None and not result.stopped_early:
+                # The last grasp check may be up to GRASP_CHECK_S old.
+                monitor.reason = scene.grasp_broken_reason()
+            trajectory = {"t": result.t, "q": result.q, "q_des": result.q_des, "tilt_rad": np.asarray(monitor.tilt)}
+            if monitor.reason is not None:
+                return Outcome(0.0, {}, trajectory, monitor.reason)
             scene.settle_liquid()
             reason = scene.broken_reason()
             if reason is not None:
