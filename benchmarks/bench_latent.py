@@ -16,6 +16,14 @@ Usage::
     python benchmarks/bench_latent.py --quick                 # synthetic task, minutes
     python benchmarks/bench_latent.py --task throwing --quick # pybullet task, ~10 min per seed
     python benchmarks/bench_latent.py --task throwing --seeds 3 --rollouts 300 --train 200 --runs 25 --iterations 40
+    python benchmarks/bench_latent.py --task throwing --reuse /tmp/latent_results/full_s0 --cdmp-exploration generic
+
+``--reuse DIR`` takes the database, comparison model and test targets of a finished
+``kinpractice reproduce throwing --out DIR`` and runs CDMP-space PoWER only, with
+another exploration (``--cdmp-exploration``): ``generic`` -- the seed-B-like parameter
+noise without arm modes (0.03 of the weights, 1 cm, 0.02 rad; the earlier default),
+``wide`` -- the arm modes at twice the collection's size, ``collection`` -- as collected.
+The latent and default CDMP cases of that folder are the comparison.
 """
 
 from __future__ import annotations
@@ -47,6 +55,7 @@ def one_seed(args, seed: int) -> dict:
                               backend=backend)
             times["collect_s"] = time.perf_counter() - t0
             thetas, queries, tau = T.collected_throws(kb, task.name)
+            landings = T.collected_landings(kb, task.name)
             theta0, _ = T.start_throw(task, kb)
             landing0 = T.start_landing(kb, task.name)
         t0 = time.perf_counter()
@@ -58,9 +67,44 @@ def one_seed(args, seed: int) -> dict:
         config = LearningConfig.for_task(args.task, n_runs=args.runs, n_iterations=args.iterations, seed=seed,
                                          sigma_latent=args.sigma_latent)
         result = compare_spaces(task, theta0, tau, model, config, avoid_queries=queries, start_landing_xy=landing0,
-                                backend=backend)
+                                reach_xy=landings, backend=backend)
         times["learn_s"] = time.perf_counter() - t0
     return {"seed": seed, "summary": result["summary"], "times": times}
+
+
+#: CDMP explorations of ``--cdmp-exploration`` (ExplorationConfig fields over the task defaults).
+CDMP_EXPLORATIONS = {
+    "collection": {},
+    "generic": {"sigma_weights": 0.03, "sigma_goal_m": 0.01, "sigma_goal_rad": 0.02, "sigma_shoulder_yaw_rad": 0.0,
+                "sigma_elbow_amplitude": 0.0},
+    "wide": {"sigma_shoulder_yaw_rad": 0.16, "sigma_elbow_amplitude": 0.12},
+}
+
+
+def reuse_folder(args) -> dict:
+    """CDMP-space cases on a finished reproduction folder (same database, start throw and test targets)."""
+    import dataclasses
+
+    from kinpractice.experiments.throwing_learning import LearningConfig, run_case, summarize_case
+
+    summary = json.loads(open(os.path.join(args.reuse, "summary.json")).read())
+    task = T.make_task(summary["task"])
+    with KnowledgeBase(os.path.join(args.reuse, "throws.db"), readonly=True) as kb:
+        theta0, tau = T.start_throw(task, kb)
+    learning = summary["learning_config"]
+    exploration = T.ExplorationConfig.for_task(summary["task"], **CDMP_EXPLORATIONS[args.cdmp_exploration])
+    config = LearningConfig.for_task(summary["task"], exploration=exploration, n_runs=learning["n_runs"],
+                                     n_iterations=learning["n_iterations"], seed=learning["seed"])
+    targets = np.array([[np.hypot(x, y), np.arctan2(y, x)] for x, y in summary["test_targets_xy_m"]])
+    out, t0 = {}, time.perf_counter()
+    with make_backend(args.backend, args.workers) as backend:
+        for reward in ("exact", "unsigned", "signed"):
+            case = run_case(task, "cdmp", reward, theta0, tau, targets, config, backend=backend)
+            out[reward] = {"summary": summarize_case(case), "first_hit": case["first_hit"]}
+    return {"benchmark": f"CDMP-space PoWER with the {args.cdmp_exploration!r} exploration on {args.reuse}",
+            "exploration": dataclasses.asdict(exploration), "cases": out,
+            "reference": {s: {r: summary["learning"][s][r] for r in summary["learning"][s]} for s in summary["learning"]},
+            "wall_time_s": time.perf_counter() - t0}
 
 
 def aggregate(per_seed: list[dict]) -> dict:
@@ -94,11 +138,20 @@ def main() -> None:
     ap.add_argument("--max-epochs", type=int, default=None)
     ap.add_argument("--runs", type=int, default=None)
     ap.add_argument("--iterations", type=int, default=None)
-    ap.add_argument("--sigma-latent", type=float, default=0.15)
+    ap.add_argument("--sigma-latent", type=float, default=0.35)
     ap.add_argument("--backend", default="serial")
     ap.add_argument("--workers", type=int, default=None)
     ap.add_argument("--out", default=None, help="also write the JSON here")
+    ap.add_argument("--reuse", default=None, help="a finished `kinpractice reproduce throwing --out` folder")
+    ap.add_argument("--cdmp-exploration", choices=sorted(CDMP_EXPLORATIONS), default="generic")
     args = ap.parse_args()
+    if args.reuse is not None:
+        text = json.dumps(reuse_folder(args), indent=1)
+        if args.out:
+            with open(args.out, "w") as fh:
+                fh.write(text)
+        print(text)
+        return
     quick = dict(seeds=2, rollouts=130, train=100, max_epochs=300, runs=6, iterations=20)
     full = dict(seeds=3, rollouts=300, train=200, max_epochs=2000, runs=25, iterations=40)
     for k, v in (quick if args.quick else full).items():

@@ -12,9 +12,11 @@ Usage::
     python scenarios/reproduce_throwing.py [--quick] [--out DIR] [--task throwing|synthetic]
                                            [--backend process --workers 2] [--seed 0]
 
-Full size on the pybullet task: 900 rollouts (~5 min on one core), 108 model
-fits of the study (the bulk: tens of minutes), 6 x 25 x 40 = 6000 learning
-rollouts (~25 min on one core). ``--quick`` takes minutes.
+Full size on the pybullet task (measured with ``--backend process --workers 2``
+on a 2-core machine shared with other jobs, load average 4-8): 900 rollouts in
+2.3 min, the study's 54 autoencoder + 54 PCA fits in ~15 min, 6 x 25 x 40 = 6000
+learning rollouts in 9.4 min; about 27 min in all. ``--quick``: 4.2 min on the
+same loaded machine (55 s of CPU).
 """
 
 from __future__ import annotations

@@ -88,3 +88,25 @@ def test_reaches_known_maximum_of_gaussian_reward(seed):
     assert updates is not None and updates <= 150
     # With sigma decayed to 0.3 * 0.99^300 = 0.015, the mean settles within 0.02 (measured: < 0.003).
     assert np.linalg.norm(p.mean - TARGET) < 0.02
+
+
+def test_noise_matrix_gives_the_stated_covariance_and_is_checked():
+    # M = [[1, 0], [1, 1], [0, 0]]: covariance M M^T = [[1, 1, 0], [1, 2, 0], [0, 0, 0]].
+    m = np.array([[1.0, 0.0], [1.0, 1.0], [0.0, 0.0]])
+    p = PoWER(np.zeros(3), 1.0, rng=np.random.default_rng(4), noise_matrix=m, decay=0.5)
+    samples = np.array([p.ask() for _ in range(4000)])
+    # 4000 draws: entries of the sample covariance have standard errors below 0.05 (var 2: sqrt(2*4/4000)=0.045);
+    # 0.15 is 3 of them.
+    np.testing.assert_allclose(np.cov(samples.T), m @ m.T, atol=0.15)
+    assert np.all(samples[:, 2] == 0.0)
+    p.tell([1.0, 1.0, 0.0], 1.0)
+    # after one tell the scale is halved: the sample is mean + 0.5 M eps with eps the
+    # generator's next two normals (replayed from a copy of its state; exact up to rounding)
+    twin = np.random.default_rng()
+    twin.bit_generator.state = p.rng.bit_generator.state
+    np.testing.assert_allclose(p.ask(), p.mean + 0.5 * (m @ twin.standard_normal(2)), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(p.sigma, 0.5)
+    with pytest.raises(ValueError, match="noise_matrix"):
+        PoWER(np.zeros(3), 1.0, rng=np.random.default_rng(0), noise_matrix=np.ones((2, 2)))
+    with pytest.raises(ValueError, match="noise_matrix"):
+        PoWER(np.zeros(3), 1.0, rng=np.random.default_rng(0), noise_matrix=np.full((3, 1), np.nan))

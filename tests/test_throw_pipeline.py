@@ -89,7 +89,8 @@ def test_collect_learns_towards_targets(tmp_path):
     # closer than the start throw. Error of the start throw at these targets is >= 0.1 m; PoWER
     # must cut it, else the database holds only noise around the demonstration.
     task = SyntheticThrowingTask()
-    cfg = T.CollectConfig(iterations_per_target=12, batch_targets=4, sigma_weights=0.1,
+    cfg = T.CollectConfig(iterations_per_target=12, batch_targets=4,
+                          exploration=T.ExplorationConfig(sigma_weights=0.1),
                           distance_m=(0.5, 1.0), angle_rad=(0.6, 1.0))
     with KnowledgeBase(tmp_path / "c.db", create=True) as kb:
         T.collect_rollouts(task, kb, 48, cfg)
@@ -138,6 +139,11 @@ def test_reproduce_pipeline_tiny_writes_summary_and_figures(tmp_path):
             assert set(s) >= {"mean_throws_to_first_hit", "max_throws_to_first_hit", "final_error_m"}
     for rel in on_disk["figures"].values():
         assert (out / rel).stat().st_size > 1000
+    per_target = on_disk["collection"]["per_target"]
+    # The per-target convergence counts the same rollouts and hits as the collection's totals.
+    assert len(per_target) == on_disk["collection"]["targets"]
+    assert sum(t["rollouts"] for t in per_target) == on_disk["collection"]["done"]
+    assert sum(t["hits"] for t in per_target) == on_disk["collection"]["hits"]
     assert (out / "model_L2_n20.npz").exists()
     table = json.loads((out / "study" / "study.json").read_text())
     assert len(table["rows"]) == 2 * 2 * 2  # (autoencoder, pca) x 2 database sizes x 2 latent sizes
@@ -269,3 +275,47 @@ def test_signed_proposal_brackets_then_extrapolates():
     assert got == pytest.approx([1.0 + d3 / (d3 + d2)], abs=1e-12)
     # Same grade on one side only: no information on the slope.
     assert signed_proposal(x[:2], [short3, short3]) is None
+
+
+def test_exploration_noise_columns_and_arm_modes_need_the_arm():
+    task = SyntheticThrowingTask()
+    theta0 = task.demonstrate().dmp.to_vector()
+    generic = T.ExplorationConfig(sigma_weights=0.1)
+    M = T.exploration_noise(task, theta0, task.demo_tau_s, generic)
+    # Without arm modes M is exploration_matrix itself (same function, same floats).
+    np.testing.assert_array_equal(M, T.exploration_matrix(theta0, 0.1, 0.01, 0.02, 3.0))
+    with pytest.raises(ValueError, match="arm modes need"):
+        T.exploration_noise(task, theta0, task.demo_tau_s, T.ExplorationConfig(sigma_elbow_amplitude=0.05))
+    with pytest.raises(ValueError, match="decay"):
+        T.ExplorationConfig(decay=0.0).validate()
+    # Per-task defaults: the pybullet task explores its arm modes, the stand-in does not.
+    assert T.ExplorationConfig.for_task("throwing").uses_arm_modes
+    assert not T.ExplorationConfig.for_task("synthetic").uses_arm_modes
+    assert T.ExplorationConfig.for_task("synthetic", sigma_weights=None).sigma_weights == 0.1
+
+
+def test_arm_modes_turn_and_lengthen_the_real_throw():
+    # On the pybullet task: +0.1 rad of shoulder yaw turns the landing direction by
+    # +0.20 rad (measured; -0.1 rad turns it by -0.08: the throw is not linear in the
+    # modes) and +0.1 of elbow amplitude lengthens the throw by 0.16 m (measured); neither
+    # breaks a limit. Bounds are half / double the measured effect, so the test checks
+    # the sign and size of each mode, not the simulator's last digits.
+    task = T.make_task("throwing")
+    demo = task.demonstrate(seed=0)
+    theta0, tau = demo.dmp.to_vector(), float(demo.dmp.tau)
+    modes = T.arm_modes(task, theta0, tau)
+    assert set(modes) == {"shoulder_yaw", "elbow_amplitude"}
+
+    def landing(theta):
+        out = task.execute_vector(theta, np.array([0.6, 0.7]), seed=0, tau=tau)
+        assert out.failure is None, out.failure
+        x, y = out.measurements["landing_x"], out.measurements["landing_y"]
+        return np.hypot(x, y), np.arctan2(y, x)
+
+    d0, a0 = landing(theta0)
+    d_yaw, a_yaw = landing(theta0 + 0.1 * modes["shoulder_yaw"])
+    d_el, a_el = landing(theta0 + 0.1 * modes["elbow_amplitude"])
+    assert 0.1 < a_yaw - a0 < 0.4
+    assert 0.08 < d_el - d0 < 0.32
+    M = T.exploration_noise(task, theta0, tau, T.ExplorationConfig.for_task("throwing"))
+    assert M.shape == (164, 166)

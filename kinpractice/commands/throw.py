@@ -63,7 +63,7 @@ def _add_collect_options(p) -> None:
     p.add_argument("--keep-trajectories", action="store_true", help="store executed trajectories (large)")
     p.add_argument("--sigma-weights", type=float, default=None,
                    help="weight exploration, fraction of each CDMP dimension's largest weight "
-                   "(default 0.03 for throwing, 0.1 for synthetic)")
+                   "(default 0.005 for throwing, plus its two arm modes; 0.1 for synthetic)")
 
 
 def _backend(args):
@@ -84,10 +84,11 @@ def _progress(total: int, desc: str, quiet: bool):
 
 
 def _collect_config(args, task):
-    from kinpractice.experiments.throwing import CollectConfig
+    from kinpractice.experiments.throwing import CollectConfig, ExplorationConfig
 
-    return CollectConfig.for_task(args.task, seed=args.seed, iterations_per_target=args.iterations_per_target,
-                                  batch_targets=args.batch, sigma_weights=args.sigma_weights).validate(task)
+    exploration = ExplorationConfig.for_task(args.task, sigma_weights=args.sigma_weights)
+    return CollectConfig(seed=args.seed, iterations_per_target=args.iterations_per_target, batch_targets=args.batch,
+                         exploration=exploration).validate(task)
 
 
 def _check_db_path(path: Path) -> None:
@@ -170,16 +171,18 @@ def _run_study(args) -> int:
 
 # ------------------------------------------------------------------------- learn
 def _learning_config(args):
+    from kinpractice.experiments.throwing import ExplorationConfig
     from kinpractice.experiments.throwing_learning import LearningConfig
 
-    return LearningConfig.for_task(args.task, n_runs=args.runs, n_iterations=args.iterations,
-                                   sigma_latent=args.sigma_latent, sigma_weights=args.sigma_weights,
+    exploration = ExplorationConfig.for_task(args.task, sigma_weights=args.sigma_weights)
+    return LearningConfig.for_task(args.task, exploration=exploration, n_runs=args.runs,
+                                   n_iterations=args.iterations, sigma_latent=args.sigma_latent,
                                    seed=args.seed).validate()
 
 
 def _run_learn(args) -> int:
-    from kinpractice.experiments.throwing import (collected_throws, load_latent_model, make_task, start_landing,
-                                                  start_throw, train_latent_model)
+    from kinpractice.experiments.throwing import (collected_landings, collected_throws, load_latent_model, make_task,
+                                                  start_landing, start_throw, train_latent_model)
     from kinpractice.experiments.throwing_figures import plot_error_curves, plot_first_hit
     from kinpractice.experiments.throwing_learning import compare_spaces
     from kinpractice.knowledge import KnowledgeBase
@@ -194,6 +197,7 @@ def _run_learn(args) -> int:
     task = make_task(args.task)
     with KnowledgeBase(args.db, readonly=True) as kb:
         thetas, queries, tau = collected_throws(kb, task.name)
+        landings = collected_landings(kb, task.name)
         if not kb.movements(task.name, "demonstration", with_trajectory=False):
             raise ValueError(f"{args.db} holds no demonstrated {task.name!r} throw to start from")
         theta0, _ = start_throw(task, kb, seed=args.seed)
@@ -210,7 +214,7 @@ def _run_learn(args) -> int:
     try:
         with backend:
             result = compare_spaces(task, theta0, tau, model, config, rewards=args.rewards, spaces=args.spaces,
-                                    avoid_queries=queries, start_landing_xy=landing0,
+                                    avoid_queries=queries, start_landing_xy=landing0, reach_xy=landings,
                                     backend=backend, progress=(lambda info: bar.update(1)) if bar is not None else None)
     finally:
         close()
@@ -346,11 +350,11 @@ def register(subparsers) -> None:
                     help="reward systems (default exact,unsigned,signed)")
     ln.add_argument("--spaces", type=_names(("latent", "cdmp")), default=["latent", "cdmp"],
                     help="search spaces (default latent,cdmp)")
-    ln.add_argument("--sigma-latent", type=float, default=0.15,
-                    help="latent exploration, fraction of each latent variable's range (default 0.15)")
+    ln.add_argument("--sigma-latent", type=float, default=0.35,
+                    help="latent exploration, fraction of each latent variable's range (default 0.35)")
     ln.add_argument("--sigma-weights", type=float, default=None,
                     help="CDMP weight exploration, fraction of each dimension's largest weight "
-                    "(default 0.03 for throwing, 0.1 for synthetic)")
+                    "(default 0.005 for throwing, plus its two arm modes; 0.1 for synthetic)")
     _add_task(ln)
     _add_backend(ln)
     ln.add_argument("--quiet", action="store_true", help="no progress bar")

@@ -16,8 +16,21 @@ Pieces (the learning comparison of Figs. 4-5 is in
   of a target executes ``theta_k = mean + decay^k M eps`` (eps ~ N(0, I), the
   first at the demonstration itself) and PoWER's mean is the reward-weighted
   average of its ``n_best`` best rollouts so far (Kober & Peters 2011);
-- :func:`exploration_matrix` -- M: the exploration of CDMP-space PoWER, smooth
-  over neighbouring basis functions;
+- :class:`ExplorationConfig`, :func:`exploration_noise` -- M: the exploration of
+  CDMP-space PoWER: generic noise smooth over neighbouring basis functions
+  (:func:`exploration_matrix`) plus two arm modes (:func:`arm_modes`);
+
+What the database holds, and how it differs from seed B. Seed B records all
+roll-outs of its CDMP-space learning and trains the autoencoder on them; so do
+we (no weighting, no selection by reward or iteration). Seed B does not say how
+its CDMP-space PoWER explores. Here it explores mostly along two arm modes
+(shoulder yaw, elbow amplitude) with little generic weight noise, because the
+generic noise of the earlier default made 65 % of the throws fail and left a
+database in which PCA's first 4 components held 27 % of the variance, dominated
+by exploration noise; with the arm modes, 0.7 % of the 900 collected throws
+fail, 41 of 48 targets are hit, and the first 2 principal components hold 84 %
+(seed 0). The price: the structure the autoencoder finds is largely the
+structure this exploration put into the database.
 - :func:`study_autoencoder` -- Fig. 3 through :func:`kinpractice.latent.study.reconstruction_study`;
 - :func:`train_latent_model` / :func:`load_latent_model`.
 
@@ -27,11 +40,12 @@ fixed by the configuration alone: targets are grouped into blocks of
 iteration per round (the rollouts of a round run in parallel). Rollout ``i``
 of the schedule is (block ``i // (B K)``, iteration ``(i mod B K) // B``,
 target ``B block + i mod B``) for B targets per block and K iterations.
-Target ``j`` is drawn from ``rollout_seed(seed, 1, j)``, the exploration noise
-of its iteration ``k`` from ``rollout_seed(seed, 2, j, k)`` and the rollout's
-task seed is ``rollout_seed(seed, 3, j, k)``. PoWER's state of a target is
-a function of that target's earlier rollouts only, so it is rebuilt from
-the database by telling them again in order. Each rollout is committed
+Target ``j`` is drawn from ``rollout_seed(seed, 1, j)``; its PoWER learner
+draws its exploration noise from one generator seeded ``rollout_seed(seed, 2, j)``
+and the rollout's task seed is ``rollout_seed(seed, 3, j, k)``. A learner's
+state is a function of its target's earlier rollouts only, so on a rerun it is
+rebuilt once from the database by replaying them in order (each replayed
+sample is checked against the stored one). Each rollout is committed
 together with the count of rollouts done (``KnowledgeBase.add(..., state=)``),
 so a database interrupted at any point holds a prefix of the schedule and a
 rerun continues it; collecting N rollouts in several runs gives the same
@@ -47,9 +61,10 @@ from typing import Any, Callable
 import numpy as np
 
 __all__ = [
-    "CollectConfig", "TASKS", "make_task", "start_throw", "exploration_sigma", "exploration_matrix", "collect_rollouts",
-    "collected_throws", "collect_targets", "target_box", "start_landing", "study_autoencoder", "study_findings", "train_latent_model",
-    "load_latent_model", "throw_layout", "REPRODUCTION",
+    "CollectConfig", "ExplorationConfig", "DEFAULT_EXPLORATION", "arm_modes", "exploration_noise", "TASKS",
+    "make_task", "start_throw", "exploration_sigma", "exploration_matrix", "collect_rollouts", "collected_throws",
+    "collected_landings", "collection_convergence", "collect_targets", "target_box", "start_landing",
+    "study_autoencoder", "study_findings", "train_latent_model", "load_latent_model", "throw_layout", "REPRODUCTION",
 ]
 
 #: Task choices of the throwing commands: the pybullet task and the numpy stand-in.
@@ -59,13 +74,6 @@ VECTOR_SIZE = 164
 N_BASIS = 25
 #: Name of the collection's entry in the database's state table and ``extra["experiment"]`` of its rollouts.
 COLLECT_STATE = "throw_collect"
-
-
-#: Weight exploration (fraction of each dimension's largest weight) per task. The pybullet
-#: throw is sensitive: 0.02 already moves the landing by ~0.1 m and 10-15 % of such throws
-#: break a joint velocity limit or leave the IK's reach; at 0.1, 105 of 130 collected
-#: throws failed. The numpy stand-in has no limits and moves less per unit noise.
-DEFAULT_SIGMA_WEIGHTS = {"throwing": 0.03, "throwing_synthetic": 0.1, "synthetic": 0.1}
 
 
 def make_task(name: str = "throwing"):
@@ -93,6 +101,104 @@ def _check_positive_int(value, name: str) -> int:
 
 
 @dataclass(frozen=True)
+class ExplorationConfig:
+    """How PoWER explores the 164-D CDMP space (shared by the collection and the comparison).
+
+    The exploration noise of a throw is ``M eps``, eps ~ N(0, I), with the columns
+    of M (:func:`exploration_noise`) made of
+
+    - generic parameter noise (:func:`exploration_matrix`): the forcing weights
+      (``sigma_weights``, correlated over ``smoothness`` basis functions) and the
+      goal pose (``sigma_goal_m``, ``sigma_goal_rad``), the exploration of seed B;
+    - two *arm modes* (:func:`arm_modes`): directions of the 164-vector along
+      which the arm's own throw changes its direction (``shoulder_yaw``: the
+      whole joint path turned about the vertical shoulder axis, radians) and its
+      length (``elbow_amplitude``: the elbow's flexion scaled by 1 + s). They are
+      CDMP parameter directions (learning stays in the 164-D space), found once
+      by fitting CDMPs to the start throw's joint path changed in these two ways.
+
+    Why the arm modes (measured on the pybullet task, 60 samples each around the
+    demonstration, ``python``-probed with :func:`exploration_matrix`): the
+    demonstration already drives the wrist (arm_left_7_joint) at 82 % of its
+    1.76 rad/s limit and its start pose lies 2 cm from the edge of the IK's reach.
+    Generic noise of 0.03 / 1 cm / 0.02 rad (the earlier default) fails 39 of 60
+    throws (32 wrist velocity limit, 7 IK) and the throws that land scatter their
+    direction by 1.06 rad (s.d.); weight noise of 0.03 alone fails 30 of 60; at
+    0.01 only 1 of 60 fails but the landings spread 3 cm, too little to reach
+    targets 0.2 m away. Along the arm modes (the defaults below) 0 of 200 throws
+    failed and PoWER hit 10 of 10 targets of the default box within 20 throws; in
+    the full collection (seed 0, 900 throws) 6 failed and 41 of 48 targets were hit.
+
+    Attributes
+    ----------
+    sigma_weights : float
+        Standard deviation of the forcing weights of each CDMP dimension, as a
+        fraction of that dimension's largest |weight| in the start throw (floored
+        at 1 % of the largest over all dimensions).
+    sigma_goal_m : float
+        Goal position, metres per axis.
+    sigma_goal_rad : float
+        Goal orientation, radians (half of it on each quaternion component).
+    smoothness : float
+        Correlation length of the weight noise, basis functions.
+    sigma_shoulder_yaw_rad : float
+        Arm mode ``shoulder_yaw``, radians (0: not explored).
+    sigma_elbow_amplitude : float
+        Arm mode ``elbow_amplitude``, fraction of the flexion (0: not explored).
+    decay : float
+        Exploration of iteration k is scaled by ``decay ** k`` (in (0, 1]), so PoWER settles.
+    n_best : int
+        Rollouts PoWER keeps for its update. Kober's code keeps 10; with a
+        smooth reward (exact: exp(-e / 0.5 m)) the 10 best of a few throws weigh
+        almost equally and the mean barely moves. On the synthetic task, 40 throws
+        to 4 targets: 3 best, decay 0.97 -> mean final error 0.036 m; 10 best -> 0.128 m.
+    """
+
+    sigma_weights: float = 0.1
+    sigma_goal_m: float = 0.01
+    sigma_goal_rad: float = 0.02
+    smoothness: float = 3.0
+    sigma_shoulder_yaw_rad: float = 0.0
+    sigma_elbow_amplitude: float = 0.0
+    decay: float = 0.97
+    n_best: int = 3
+
+    @classmethod
+    def for_task(cls, task_name: str, **overrides) -> "ExplorationConfig":
+        """The defaults of ``task_name`` (:data:`DEFAULT_EXPLORATION`), with ``overrides`` (None values ignored)."""
+        base = dict(DEFAULT_EXPLORATION.get(task_name, {}))
+        base.update({k: v for k, v in overrides.items() if v is not None})
+        return cls(**base)
+
+    @property
+    def uses_arm_modes(self) -> bool:
+        return self.sigma_shoulder_yaw_rad > 0 or self.sigma_elbow_amplitude > 0
+
+    def validate(self) -> "ExplorationConfig":
+        _check_positive_int(self.n_best, "n_best")
+        if not (0.0 < self.decay <= 1.0):
+            raise ValueError(f"decay must lie in (0, 1], got {self.decay!r}")
+        for name in ("sigma_weights", "sigma_goal_m", "sigma_goal_rad", "smoothness", "sigma_shoulder_yaw_rad",
+                     "sigma_elbow_amplitude"):
+            v = getattr(self, name)
+            if not (np.isfinite(v) and v >= 0):
+                raise ValueError(f"{name} must be a finite number >= 0, got {v!r}")
+        return self
+
+
+#: Exploration per task. The pybullet throw: the two arm modes (0.08 rad of shoulder yaw
+#: turns the landing by 0.06-0.16 rad, 0.06 of elbow amplitude moves it by ~0.1 m) plus weight
+#: noise small enough (0.005) to fail almost never; see :class:`ExplorationConfig`.
+#: The numpy stand-in has no arm, no limits and moves less per unit noise.
+DEFAULT_EXPLORATION = {
+    "throwing": {"sigma_weights": 0.005, "sigma_goal_m": 0.0, "sigma_goal_rad": 0.0,
+                 "sigma_shoulder_yaw_rad": 0.08, "sigma_elbow_amplitude": 0.06},
+    "throwing_synthetic": {"sigma_weights": 0.1},
+    "synthetic": {"sigma_weights": 0.1},
+}
+
+
+@dataclass(frozen=True)
 class CollectConfig:
     """Settings of the roll-out collection (stored in the database; a rerun must use the same).
 
@@ -104,25 +210,8 @@ class CollectConfig:
         PoWER rollouts per target, the first at the demonstrated throw.
     batch_targets : int
         Targets learned in lockstep; their rollouts of one iteration run in parallel.
-    sigma_weights : float
-        Exploration standard deviation of the forcing weights of each of the 6
-        CDMP dimensions, as a fraction of that dimension's largest |weight| in
-        the start throw (floored at 1 % of the largest over all dimensions, so
-        a dimension the demonstration leaves still is explored too).
-    sigma_goal_m : float
-        Exploration of the goal position, metres per axis.
-    sigma_goal_rad : float
-        Exploration of the goal orientation, radians (half of it on each quaternion component).
-    smoothness : float
-        Correlation length of the weight noise, basis functions (:func:`exploration_matrix`).
-    decay : float
-        Exploration of iteration k is scaled by ``decay ** k`` (in (0, 1]), so PoWER settles on each target.
-    n_best : int
-        Rollouts PoWER keeps for its update. Kober's code keeps 10; with a
-        smooth reward (exact: exp(-e / 0.5 m)) the 10 best of a few throws weigh
-        almost equally and the mean barely moves. On the synthetic task, 40 throws
-        to 4 targets: 3 best, decay 0.97 -> mean final error 0.036 m; 10 best -> 0.128 m
-        (decay 0.9 stops exploring too early: 0.105 m).
+    exploration : ExplorationConfig
+        PoWER's exploration and update settings.
     distance_m, angle_rad : (float, float) or None
         Box of the targets (inside the task's query space): distance in metres,
         angle in radians; None: around where the start throw lands
@@ -134,22 +223,15 @@ class CollectConfig:
     seed: int = 0
     iterations_per_target: int = 20
     batch_targets: int = 8
-    sigma_weights: float = 0.1
-    sigma_goal_m: float = 0.01
-    sigma_goal_rad: float = 0.02
-    smoothness: float = 3.0
-    decay: float = 0.97
-    n_best: int = 3
+    exploration: ExplorationConfig = ExplorationConfig()
     distance_m: tuple[float, float] | None = None
     angle_rad: tuple[float, float] | None = None
     reward: str = "exact"
 
     @classmethod
-    def for_task(cls, task_name: str, **overrides) -> "CollectConfig":
-        """The defaults, with the weight exploration of ``task_name`` (:data:`DEFAULT_SIGMA_WEIGHTS`)."""
-        if overrides.get("sigma_weights") is None:
-            overrides["sigma_weights"] = DEFAULT_SIGMA_WEIGHTS.get(task_name, cls.sigma_weights)
-        return cls(**overrides)
+    def for_task(cls, task_name: str, exploration: ExplorationConfig | None = None, **overrides) -> "CollectConfig":
+        """The defaults, with the exploration of ``task_name`` (:data:`DEFAULT_EXPLORATION`) unless given."""
+        return cls(exploration=exploration or ExplorationConfig.for_task(task_name), **overrides)
 
     def validate(self, task) -> "CollectConfig":
         """Raise ValueError naming the first bad setting (checked against ``task``'s query space)."""
@@ -159,13 +241,9 @@ class CollectConfig:
             raise ValueError(f"seed must be a non-negative integer, got {self.seed!r}")
         _check_positive_int(self.iterations_per_target, "iterations per target")
         _check_positive_int(self.batch_targets, "batch of targets")
-        _check_positive_int(self.n_best, "n_best")
-        if not (0.0 < self.decay <= 1.0):
-            raise ValueError(f"decay must lie in (0, 1], got {self.decay!r}")
-        for name in ("sigma_weights", "sigma_goal_m", "sigma_goal_rad", "smoothness"):
-            v = getattr(self, name)
-            if not (np.isfinite(v) and v >= 0):
-                raise ValueError(f"{name} must be a finite number >= 0, got {v!r}")
+        if not isinstance(self.exploration, ExplorationConfig):
+            raise ValueError(f"exploration must be an ExplorationConfig, got {type(self.exploration).__name__}")
+        self.exploration.validate()
         check_reward_system(self.reward)
         check_box(task, self.distance_m, self.angle_rad)
         return self
@@ -308,6 +386,81 @@ def exploration_matrix(theta0, sigma_weights: float, sigma_goal_m: float, sigma_
     return M
 
 
+#: Half-step of the central differences of :func:`arm_modes` (radians / fraction of the flexion).
+ARM_MODE_STEP = 0.05
+
+
+def arm_modes(task, theta0, tau_s: float) -> dict[str, np.ndarray]:
+    """Directions (164,) of the throw vector per unit of the arm modes of :class:`ExplorationConfig`.
+
+    The start throw ``theta0`` is planned into its joint path q(t) (the task's own
+    IK and spline, :func:`~kinpractice.tasks.throwing.arm_path.plan_joint_path`);
+    a changed joint path q_s(t) is mapped back by forward kinematics and a CDMP
+    fit F (25 basis functions), and the mode is the central difference
+
+        d = (F(q_{+h}) - F(q_{-h})) / (2 h),  h = ``ARM_MODE_STEP``,
+
+    with ``shoulder_yaw``: q_s = q + s e_1 (arm_left_1_joint, whose axis is
+    vertical: the throw turns about it, s radians), and ``elbow_amplitude``:
+    q_s4(t) = q_4(0) + (1 + s)(q_4(t) - q_4(0)) (the elbow's flexion scaled). The
+    differences cancel the fit's own error (a refit of q itself lands 5 cm from
+    ``theta0``). Raises ValueError for a task without an arm or a start throw the
+    arm cannot execute.
+    """
+    from kinpractice.primitives import CartesianDMP
+    from kinpractice.primitives.quaternion import quaternion_continuous
+
+    if getattr(task, "name", None) != "throwing":
+        raise ValueError(f"arm modes need the pybullet arm task 'throwing', not {getattr(task, 'name', task)!r}; "
+                         "set sigma_shoulder_yaw_rad = sigma_elbow_amplitude = 0")
+    from kinpractice.tasks.throwing.arm_path import default_spoon_chain, fk_batch, plan_joint_path
+    from kinpractice.tasks.throwing.task import DEMO_Q_START
+
+    dmp = CartesianDMP.from_vector(np.asarray(theta0, dtype=float), tau_s, n_basis=N_BASIS)
+    traj = dmp.rollout(dt=task.scene.timestep_s)
+    t = np.asarray(traj.t)
+    chain = default_spoon_chain()
+    path = plan_joint_path(chain, t, np.asarray(traj.positions), np.asarray(traj.quaternions), DEMO_Q_START,
+                           ik_rate_hz=task.ik_rate_hz, velocity_margin=task.velocity_margin)
+    if path.failure is not None or path.q is None:
+        raise ValueError(f"the start throw cannot be executed by the arm ({path.failure}); no arm modes")
+    q = path.q
+
+    def fit(qs):
+        pos, quat = fk_batch(chain, qs)
+        return CartesianDMP.fit(t, pos, quaternion_continuous(quat), n_basis=N_BASIS).to_vector()
+
+    def yaw(s):
+        out = q.copy()
+        out[:, 0] += s
+        return out
+
+    def elbow(s):
+        out = q.copy()
+        out[:, 3] = q[0, 3] + (1.0 + s) * (q[:, 3] - q[0, 3])
+        return out
+
+    h = ARM_MODE_STEP
+    return {name: (fit(change(h)) - fit(change(-h))) / (2.0 * h)
+            for name, change in (("shoulder_yaw", yaw), ("elbow_amplitude", elbow))}
+
+
+def exploration_noise(task, theta0, tau_s: float, exploration: ExplorationConfig) -> np.ndarray:
+    """M (164, m) of PoWER's exploration ``M eps`` in CDMP space (:class:`ExplorationConfig`).
+
+    Columns: the 164 of :func:`exploration_matrix` (generic noise), then
+    ``sigma_shoulder_yaw_rad d_yaw`` and ``sigma_elbow_amplitude d_elbow``
+    (:func:`arm_modes`) when those are non-zero. Covariance ``M M^T``.
+    """
+    e = exploration.validate()
+    M = exploration_matrix(theta0, e.sigma_weights, e.sigma_goal_m, e.sigma_goal_rad, e.smoothness)
+    if not e.uses_arm_modes:
+        return M
+    modes = arm_modes(task, theta0, tau_s)
+    cols = [e.sigma_shoulder_yaw_rad * modes["shoulder_yaw"], e.sigma_elbow_amplitude * modes["elbow_amplitude"]]
+    return np.concatenate([M, np.stack(cols, axis=1)], axis=1)
+
+
 # ---------------------------------------------------------------------------- collection
 def collect_targets(task, config: CollectConfig, n_targets: int, landing_xy=None) -> np.ndarray:
     """Queries (n_targets, 2) of the collection's targets 0..n-1 (distance m, angle rad) in
@@ -390,8 +543,8 @@ def collect_rollouts(
                 f"({state.get('config')}); rerun with the same settings or use a new --db")
     theta0, tau = start_throw(task, kb, seed=config.seed)
     landing0 = start_landing(kb, task.name)
-    noise = exploration_matrix(theta0, config.sigma_weights, config.sigma_goal_m, config.sigma_goal_rad,
-                               config.smoothness)
+    explore = config.exploration
+    noise = exploration_noise(task, theta0, tau, explore)
     done = 0 if state is None else int(state["done"])
     have = _collected(kb, task.name)
     if len(have) != done:
@@ -399,9 +552,23 @@ def collect_rollouts(
                          f"{len(have)}")
     if state is None:
         kb.set_state(COLLECT_STATE, {"task": task.name, "config": config.to_json(), "done": 0})
-    history: dict[int, list[tuple[np.ndarray, float]]] = {}
+
+    def new_learner(j: int) -> PoWER:
+        # One learner per target, owning the target's exploration noise; the scale after
+        # k tells is decay^k, so iteration k explores with decay^k M eps.
+        return PoWER(theta0, 1.0, n_best=explore.n_best, rng=np.random.default_rng(rollout_seed(config.seed, 2, j)),
+                     decay=explore.decay, noise_matrix=noise)
+
+    learners: dict[int, PoWER] = {}
+    # Resumption: each target's learner is rebuilt once by replaying its stored rollouts in
+    # order (ask, then tell what was executed), so its generator continues where it stopped.
     for mv in have:
-        history.setdefault(int(mv.extra["target_index"]), []).append((mv.parameters, float(mv.reward)))
+        j = int(mv.extra["target_index"])
+        power = learners.setdefault(j, new_learner(j))
+        if power.n_told > 0 and not np.allclose(power.ask(), mv.parameters, rtol=1e-12, atol=1e-12):
+            raise ValueError(f"{kb.path} is inconsistent: rollout {power.n_told} of target {j} is not the one its "
+                             "configuration draws")
+        power.tell(mv.parameters, float(mv.reward))
     backend = backend or SerialBackend()
     rewarded = _RewardedTask(task, config.reward)
     layout = throw_layout(tau)
@@ -417,17 +584,10 @@ def collect_rollouts(
         queries = collect_targets(task, config, max(targets) + 1, landing0)
         jobs, thetas = [], []
         for j in targets:
-            past = history.get(j, [])
-            if len(past) != it:
-                raise ValueError(f"{kb.path} is inconsistent: target {j} has {len(past)} rollouts, expected {it}")
-            if it == 0:
-                theta = theta0.copy()
-            else:
-                power = PoWER(theta0, np.diag(noise), n_best=config.n_best, rng=np.random.default_rng(0))
-                for th, r in past:
-                    power.tell(th, r)
-                eps = np.random.default_rng(rollout_seed(config.seed, 2, j, it)).standard_normal(VECTOR_SIZE)
-                theta = power.mean + config.decay**it * (noise @ eps)
+            power = learners.setdefault(j, new_learner(j))
+            if power.n_told != it:
+                raise ValueError(f"{kb.path} is inconsistent: target {j} has {power.n_told} rollouts, expected {it}")
+            theta = theta0.copy() if it == 0 else power.ask()
             thetas.append(theta)
             jobs.append((CartesianDMP.from_vector(theta, tau, n_basis=N_BASIS), queries[j],
                          rollout_seed(config.seed, 3, j, it)))
@@ -442,7 +602,7 @@ def collect_rollouts(
             done += 1
             kb.add(mv, state={COLLECT_STATE: {"task": task.name, "config": config.to_json(), "done": done}})
             added += 1
-            history.setdefault(j, []).append((theta, float(outcome.reward)))
+            learners[j].tell(theta, float(outcome.reward))
             if progress is not None:
                 progress({"done": done, "total": n_rollouts, "target": j, "iteration": it,
                           "error_m": outcome.measurements.get("error_m"),
@@ -453,6 +613,42 @@ def collect_rollouts(
         "hits": int(sum(bool(m.measurements.get("hit")) for m in movements)),
         "failures": int(sum("failure" in m.extra for m in movements)),
     }
+
+
+def collection_convergence(kb, task_name: str) -> dict[str, Any]:
+    """How the collection's PoWER fared per target: did it learn to hit it?
+
+    Returns ``{"targets": [{"target", "query", "rollouts", "hits", "first_hit", "hits_last_5",
+    "start_error_m", "best_error_m", "last_error_m", "failures"}], "targets_with_hit",
+    "targets_hit_in_last_5", "n_targets", "rollouts", "hits", "failures"}`` (errors in metres,
+    None for a failed throw; ``first_hit`` 1-based).
+    """
+    by: dict[int, list] = {}
+    for m in _collected(kb, task_name):
+        by.setdefault(int(m.extra["target_index"]), []).append(m)
+    rows = []
+    for j, ms in sorted(by.items()):
+        hits = [bool(m.measurements.get("hit")) for m in ms]
+        errs = [m.measurements.get("error_m") for m in ms]
+        ok = [e for e in errs if e is not None]
+        rows.append({"target": j, "query": [float(v) for v in ms[0].query], "rollouts": len(ms), "hits": sum(hits),
+                     "first_hit": hits.index(True) + 1 if any(hits) else None, "hits_last_5": sum(hits[-5:]),
+                     "start_error_m": errs[0], "best_error_m": min(ok) if ok else None, "last_error_m": errs[-1],
+                     "failures": sum("failure" in m.extra for m in ms)})
+    return {"targets": rows, "n_targets": len(rows),
+            "targets_with_hit": sum(r["first_hit"] is not None for r in rows),
+            "targets_hit_in_last_5": sum(r["hits_last_5"] > 0 for r in rows),
+            "rollouts": sum(r["rollouts"] for r in rows), "hits": sum(r["hits"] for r in rows),
+            "failures": sum(r["failures"] for r in rows)}
+
+
+def collected_landings(kb, task_name: str) -> np.ndarray:
+    """Landing spots (n, 2), metres, of the collection in ``kb`` in schedule order (NaN where a throw failed)."""
+    out = []
+    for m in _collected(kb, task_name):
+        x, y = m.measurements.get("landing_x"), m.measurements.get("landing_y")
+        out.append([np.nan, np.nan] if x is None or y is None else [x, y])
+    return np.array(out, dtype=float).reshape(-1, 2)
 
 
 def start_landing(kb, task_name: str) -> np.ndarray | None:

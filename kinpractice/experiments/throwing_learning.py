@@ -15,7 +15,8 @@ One run (``n_iterations`` rollouts)::
                  execute h(x_k) (or x_k); PoWER.tell(x_k, R_k)
 
 PoWER (Kober & Peters 2011; :class:`kinpractice.learn.power.PoWER`) keeps the
-10 best rollouts so far and moves its mean to their reward-weighted average.
+``n_best`` (3) best rollouts so far and moves its mean to their reward-weighted
+average; it draws the exploration noise itself (``noise_matrix`` M).
 
 The signed reward adds the direction of the miss to the grade (too short /
 too long). PoWER still weighs by the grade (G/4, non-negative), and the
@@ -46,7 +47,7 @@ __all__ = ["LearningConfig", "SPACES", "draw_test_targets", "signed_proposal", "
 SPACES = ("latent", "cdmp")
 #: Version of the learners in :func:`run_case`; part of the key of cached results
 #: (``throwing_pipeline``), so a changed learner never reuses old records.
-LEARNER_VERSION = 2
+LEARNER_VERSION = 3
 
 
 @dataclass(frozen=True)
@@ -61,16 +62,18 @@ class LearningConfig:
         Rollouts per run, the first at the start throw.
     sigma_latent : float
         Exploration in latent space, as a fraction of the range of each latent
-        variable over the training throws.
+        variable over the training throws. 0.35: on the pybullet task (seed 0
+        database, L = 4 on 200 throws, 10 runs x 30 throws, exact reward) 0.08 /
+        0.15 / 0.25 / 0.35 / 0.5 gave a mean first hit after 15.3 (4 of 10 runs
+        hit) / 18.0 / 11.6 / 9.6 / 8.9 throws, with 0 / 0 / 2 / 4 / 8 failed throws.
     latent_margin : float
         The latent search box is the training range widened by this fraction
         on each side (then cut to the tanh range [-1, 1]).
-    sigma_weights, sigma_goal_m, sigma_goal_rad, smoothness : float
-        Exploration in CDMP space (:func:`kinpractice.experiments.throwing.exploration_matrix`).
-    decay : float
-        In both spaces the exploration of iteration k is scaled by ``decay ** k``.
-    n_best : int
-        Rollouts PoWER keeps for its update (10 in Kober's code; 3 here, see ``CollectConfig``).
+    exploration : ExplorationConfig
+        Exploration of CDMP-space PoWER (:class:`kinpractice.experiments.throwing.ExplorationConfig`;
+        by default the one the collection used, so the CDMP learner is the
+        learner that made the database); its ``decay`` and ``n_best`` apply in
+        both spaces.
     seed : int
         Seed of targets and exploration noise.
     distance_m, angle_rad : (float, float) or None
@@ -80,43 +83,66 @@ class LearningConfig:
         Every test target is at least this far from every target of the collection.
     min_start_error_m : float
         ... and at least this far from where the start throw lands, so every run has to learn.
+    max_reach_m : float or None
+        ... and at most this far from a landing spot of the collected throws, so the
+        arm can reach every test target (the box's corners far and to the left are
+        beyond its throws: no collected throw lands there). None: no such check.
     """
 
     n_runs: int = 25
     n_iterations: int = 40
-    sigma_latent: float = 0.15
+    sigma_latent: float = 0.35
     latent_margin: float = 0.1
-    sigma_weights: float = 0.1
-    sigma_goal_m: float = 0.01
-    sigma_goal_rad: float = 0.02
-    smoothness: float = 3.0
-    decay: float = 0.97
-    n_best: int = 3
+    exploration: Any = None
     seed: int = 0
     distance_m: tuple[float, float] | None = None
     angle_rad: tuple[float, float] | None = None
     min_separation_m: float = 0.05
     min_start_error_m: float = 0.2
+    max_reach_m: float | None = 0.05
+
+    def __post_init__(self) -> None:
+        if self.exploration is None:
+            from kinpractice.experiments.throwing import ExplorationConfig
+
+            object.__setattr__(self, "exploration", ExplorationConfig())
 
     @classmethod
-    def for_task(cls, task_name: str, **overrides) -> "LearningConfig":
-        """The defaults, with the CDMP weight exploration of ``task_name``
-        (:data:`kinpractice.experiments.throwing.DEFAULT_SIGMA_WEIGHTS`)."""
-        from kinpractice.experiments.throwing import DEFAULT_SIGMA_WEIGHTS
+    def for_task(cls, task_name: str, exploration=None, **overrides) -> "LearningConfig":
+        """The defaults, with the CDMP exploration of ``task_name``
+        (:data:`kinpractice.experiments.throwing.DEFAULT_EXPLORATION`) unless given.
 
-        if overrides.get("sigma_weights") is None:
-            overrides["sigma_weights"] = DEFAULT_SIGMA_WEIGHTS.get(task_name, cls.sigma_weights)
-        return cls(**overrides)
+        The numpy stand-in has no arm whose reach could leave part of the box
+        unreachable, so its test targets are not checked against the collected
+        landings (``max_reach_m`` None): its few tiny-test landings would not cover the box.
+        """
+        from kinpractice.experiments.throwing import ExplorationConfig
+
+        if task_name != "throwing":
+            overrides.setdefault("max_reach_m", None)
+        return cls(exploration=exploration or ExplorationConfig.for_task(task_name), **overrides)
+
+    @property
+    def decay(self) -> float:
+        return self.exploration.decay
+
+    @property
+    def n_best(self) -> int:
+        return self.exploration.n_best
 
     def validate(self) -> "LearningConfig":
-        for name in ("n_runs", "n_iterations", "n_best"):
+        from kinpractice.experiments.throwing import ExplorationConfig
+
+        for name in ("n_runs", "n_iterations"):
             v = getattr(self, name)
             if isinstance(v, bool) or int(v) != v or v < 1:
                 raise ValueError(f"{name} must be a positive integer, got {v!r}")
-        if not (0.0 < self.decay <= 1.0):
-            raise ValueError(f"decay must lie in (0, 1], got {self.decay!r}")
-        for name in ("sigma_latent", "latent_margin", "sigma_weights", "sigma_goal_m", "sigma_goal_rad",
-                     "smoothness", "min_separation_m", "min_start_error_m"):
+        if not isinstance(self.exploration, ExplorationConfig):
+            raise ValueError(f"exploration must be an ExplorationConfig, got {type(self.exploration).__name__}")
+        self.exploration.validate()
+        if self.max_reach_m is not None and not (np.isfinite(self.max_reach_m) and self.max_reach_m > 0):
+            raise ValueError(f"max_reach_m must be a positive number of metres or None, got {self.max_reach_m!r}")
+        for name in ("sigma_latent", "latent_margin", "min_separation_m", "min_start_error_m"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v >= 0):
                 raise ValueError(f"{name} must be a finite number >= 0, got {v!r}")
@@ -136,25 +162,38 @@ def _xy(queries: np.ndarray) -> np.ndarray:
     return np.stack([q[:, 0] * np.cos(q[:, 1]), q[:, 0] * np.sin(q[:, 1])], axis=1)
 
 
-def draw_test_targets(task, config: LearningConfig, avoid_queries=None, start_landing_xy=None) -> np.ndarray:
-    """``n_runs`` queries (distance m, angle rad) drawn from the box, each at least
-    ``min_separation_m`` from the floor position of every query in ``avoid_queries``
-    and ``min_start_error_m`` from ``start_landing_xy`` (metres) if given."""
+def draw_test_targets(task, config: LearningConfig, avoid_queries=None, start_landing_xy=None,
+                      reach_xy=None) -> np.ndarray:
+    """``n_runs`` queries (distance m, angle rad) drawn uniformly from the box, each at least
+    ``min_separation_m`` from the floor position of every query in ``avoid_queries``,
+    ``min_start_error_m`` from ``start_landing_xy`` (metres) if given, and at most
+    ``max_reach_m`` from one of the landing spots ``reach_xy`` (n, 2), metres, if given."""
     from kinpractice.experiments.throwing import target_box
     from kinpractice.learn.backends import rollout_seed
 
     lo, hi = target_box(task, config.distance_m, config.angle_rad, start_landing_xy)
     avoid = None if avoid_queries is None or len(avoid_queries) == 0 else _xy(avoid_queries)
+    reach = None
+    if reach_xy is not None and config.max_reach_m is not None:
+        reach = np.asarray(reach_xy, dtype=float).reshape(-1, 2)
+        reach = reach[np.all(np.isfinite(reach), axis=1)]
+        if len(reach) == 0:
+            raise ValueError("no landing spot to check the test targets' reach against: every collected throw failed")
     out, k = [], 0
     while len(out) < config.n_runs:
         if k > 1000 * config.n_runs:
             raise ValueError(f"cannot place {config.n_runs} test targets {config.min_separation_m} m away from the "
-                             f"database's targets inside the box {lo} / {hi}; lower min_separation_m")
+                             f"database's targets, {config.min_start_error_m} m from the start landing and within "
+                             f"{config.max_reach_m} m of a collected landing inside the box {lo} / {hi}; "
+                             "lower min_separation_m or min_start_error_m")
         q = lo + np.random.default_rng(rollout_seed(config.seed, 4, k)).uniform(size=2) * (hi - lo)
         k += 1
-        if avoid is not None and np.min(np.linalg.norm(avoid - _xy(q), axis=1)) < config.min_separation_m:
+        xy = _xy(q)[0]
+        if avoid is not None and np.min(np.linalg.norm(avoid - xy, axis=1)) < config.min_separation_m:
             continue
-        if start_landing_xy is not None and np.linalg.norm(_xy(q)[0] - start_landing_xy) < config.min_start_error_m:
+        if start_landing_xy is not None and np.linalg.norm(xy - start_landing_xy) < config.min_start_error_m:
+            continue
+        if reach is not None and np.min(np.linalg.norm(reach - xy, axis=1)) > config.max_reach_m:
             continue
         out.append(q)
     return np.array(out)
@@ -224,7 +263,7 @@ def run_case(
         (n_runs x n_iterations, bool), ``rewards``, ``first_hit`` (per run, 1-based
         throws until the first hit or None), ``targets``, ``space``, ``reward``.
     """
-    from kinpractice.experiments.throwing import N_BASIS, VECTOR_SIZE, _RewardedTask, exploration_matrix
+    from kinpractice.experiments.throwing import N_BASIS, VECTOR_SIZE, _RewardedTask, exploration_noise
     from kinpractice.learn.backends import SerialBackend, rollout_seed
     from kinpractice.learn.power import PoWER
     from kinpractice.primitives import CartesianDMP
@@ -251,20 +290,19 @@ def run_case(
     else:
         box = None
         x0 = theta0.copy()
-        noise = exploration_matrix(theta0, config.sigma_weights, config.sigma_goal_m, config.sigma_goal_rad,
-                                   config.smoothness)
+        noise = exploration_noise(task, theta0, tau_s, config.exploration)
 
         def decode(x):
             return x
 
     space_key = SPACES.index(space)
     n, K = len(targets), config.n_iterations
-    # Samples are drawn here (mean + decay^k M eps) with one Generator per run; PoWER's own
-    # ask() is unused, its update only averages the told samples.
-    learners = [PoWER(x0, np.diag(noise), n_best=config.n_best, rng=np.random.default_rng(0)) for _ in range(n)]
-    # Run r draws the same exploration noise whatever the reward system, and rollout (r, k) has
-    # the same task seed (ball placement) in every case: the cases are paired.
-    rngs = [np.random.default_rng(rollout_seed(config.seed, 5, space_key, r)) for r in range(n)]
+    # One learner per run; its scale after k tells is decay^k, so iteration k samples
+    # mean + decay^k M eps. Run r draws the same exploration noise whatever the reward system
+    # (the signed learner draws and discards a sample when it uses a proposal), and rollout
+    # (r, k) has the same task seed (ball placement) in every case: the cases are paired.
+    learners = [PoWER(x0, 1.0, n_best=config.n_best, decay=config.decay, noise_matrix=noise,
+                      rng=np.random.default_rng(rollout_seed(config.seed, 5, space_key, r))) for r in range(n)]
     xs = [[] for _ in range(n)]
     grades = [[] for _ in range(n)]
     last_proposal: list[np.ndarray | None] = [None] * n
@@ -276,17 +314,16 @@ def run_case(
     for it in range(K):
         points = []
         for r in range(n):
-            x = None
             if it == 0:
                 x = x0.copy()
-            elif reward == "signed":
-                idx = [i for i, g in enumerate(grades[r]) if g is not None]
-                if idx:
-                    prop = signed_proposal(np.array([xs[r][i] for i in idx]), [grades[r][i] for i in idx])
-                    if prop is not None and (last_proposal[r] is None or not np.allclose(prop, last_proposal[r])):
-                        x, last_proposal[r] = prop, prop
-            if x is None:
-                x = learners[r].mean + config.decay**it * (noise @ rngs[r].standard_normal(noise.shape[1]))
+            else:
+                x = learners[r].ask()
+                if reward == "signed":
+                    idx = [i for i, g in enumerate(grades[r]) if g is not None]
+                    if idx:
+                        prop = signed_proposal(np.array([xs[r][i] for i in idx]), [grades[r][i] for i in idx])
+                        if prop is not None and (last_proposal[r] is None or not np.allclose(prop, last_proposal[r])):
+                            x, last_proposal[r] = prop, prop
             if box is not None:
                 x = np.clip(x, *box)
             points.append(x)
@@ -319,7 +356,7 @@ def run_case(
 
 
 def summarize_case(case: dict[str, Any]) -> dict[str, Any]:
-    """Per case: throws to first hit (mean and max over the runs that hit, and with misses counted as
+    """Per case: throws to first hit (mean, population std and max over the runs that hit, and with misses counted as
     ``n_iterations + 1``), hit rate, mean landing error of the first and last iteration, metres."""
     first = case["first_hit"]
     K = len(case["errors_m"][0])
@@ -336,6 +373,7 @@ def summarize_case(case: dict[str, Any]) -> dict[str, Any]:
         "runs": len(first),
         "runs_with_hit": len(hit),
         "mean_throws_to_first_hit": float(np.mean(hit)) if hit else None,
+        "std_throws_to_first_hit": float(np.std(hit)) if hit else None,
         "max_throws_to_first_hit": int(max(hit)) if hit else None,
         "mean_throws_to_first_hit_misses_as_budget_plus_1": float(np.mean(censored)),
         "initial_error_m": nanmean(errors[:, 0]),
@@ -356,6 +394,7 @@ def compare_spaces(
     spaces=SPACES,
     avoid_queries=None,
     start_landing_xy=None,
+    reach_xy=None,
     backend=None,
     progress: Callable[[dict[str, Any]], None] | None = None,
     cache: Callable[[str, str], dict | None] | None = None,
@@ -364,11 +403,12 @@ def compare_spaces(
     """Every (space, reward) case on the same test targets; ``{"cases": {space: {reward: record}},
     "summary": {space: {reward: summarize_case}}, "targets", "config"}``.
 
+    ``reach_xy``: landing spots (n, 2) of the collected throws, metres (:func:`draw_test_targets`).
     ``cache(space, reward)`` may return a finished record (resumption) and
     ``store(space, reward, record)`` is called after each case.
     """
     config.validate()
-    targets = draw_test_targets(task, config, avoid_queries, start_landing_xy)
+    targets = draw_test_targets(task, config, avoid_queries, start_landing_xy, reach_xy)
     cases: dict[str, dict[str, Any]] = {}
     for space in spaces:
         for reward in rewards:

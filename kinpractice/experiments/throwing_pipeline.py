@@ -109,7 +109,8 @@ def reproduce_throwing(
     progress : callable or None
         ``progress(stage, info)`` with stage ``collect``, ``study``, ``learn``.
     """
-    from kinpractice.experiments.throwing import (CollectConfig, collect_rollouts, collected_throws, load_latent_model,
+    from kinpractice.experiments.throwing import (CollectConfig, collect_rollouts, collected_landings,
+                                                  collected_throws, collection_convergence, load_latent_model,
                                                   make_task, start_landing, start_throw, study_autoencoder,
                                                   train_latent_model)
     from kinpractice.experiments.throwing_figures import plot_error_curves, plot_first_hit
@@ -135,8 +136,10 @@ def reproduce_throwing(
         collection = collect_rollouts(task, kb, sizes.n_rollouts, collect, backend=backend, progress=report("collect"))
         theta0, tau = start_throw(task, kb, seed=collect.seed)
         thetas, queries, tau = collected_throws(kb, task.name)
+        landings = collected_landings(kb, task.name)
+        convergence = collection_convergence(kb, task.name)
         landing0 = start_landing(kb, task.name)
-    thetas, queries = thetas[: sizes.n_rollouts], queries[: sizes.n_rollouts]
+    thetas, queries, landings = thetas[: sizes.n_rollouts], queries[: sizes.n_rollouts], landings[: sizes.n_rollouts]
 
     # 2. study
     study_dir = out / "study"
@@ -188,7 +191,7 @@ def reproduce_throwing(
     _log(f"4/4 learning comparison: 2 spaces x 3 rewards x {learning.n_runs} runs x {learning.n_iterations} throws",
          quiet)
     result = compare_spaces(task, theta0, tau, model, learning, avoid_queries=queries, start_landing_xy=landing0,
-                            backend=backend,
+                            reach_xy=landings, backend=backend,
                             progress=report("learn"), cache=cache, store=store)
     coverage = latent_coverage(task, model, tau, n=16, seed=collect.seed, backend=backend)
     figures = {"fig4": plot_error_curves(result, out / "fig4_error_curves.png"),
@@ -201,7 +204,10 @@ def reproduce_throwing(
                   "latent_sizes": request["latent_sizes"], "n_test": sizes.n_test,
                   "model": {"latent_dim": L, "training_throws": n_train}, "runs": learning.n_runs,
                   "iterations": learning.n_iterations},
-        "collection": {**collection, "config": collect.to_json()},
+        "collection": {**collection, "config": collect.to_json(),
+                       "targets_with_hit": convergence["targets_with_hit"],
+                       "targets_hit_in_last_5": convergence["targets_hit_in_last_5"],
+                       "per_target": convergence["targets"]},
         "study": table.get("findings"),
         "learning": result["summary"],
         "latent_faster_everywhere": _latent_faster(result["summary"]),

@@ -148,7 +148,21 @@ class Autoencoder(LatentCodec):
             Share of the examples (at least one) held out for early stopping, in (0, 1).
         progress : callable or None
             Called after every epoch with ``{"epoch", "max_epochs", "train_loss", "val_loss", "best_val_loss"}``.
+
+        Training runs on one torch thread (restored afterwards): this network's
+        matrices are too small to gain from intra-op threads, and on a loaded
+        2-core machine two threads made a step of batch 32 16x slower (32 ms
+        against 2 ms, measured); one thread also makes the result independent
+        of the machine's thread count.
         """
+        threads = torch.get_num_threads()
+        torch.set_num_threads(1)
+        try:
+            return self._fit(X, max_epochs, patience, val_fraction, batch_size, lr, min_delta, progress)
+        finally:
+            torch.set_num_threads(threads)
+
+    def _fit(self, X, max_epochs, patience, val_fraction, batch_size, lr, min_delta, progress) -> dict[str, Any]:
         X = np.asarray(X, dtype=float)
         if X.ndim != 2:
             raise ValueError(f"X must be a (n, D) array of parameter vectors, got shape {X.shape}")

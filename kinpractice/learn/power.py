@@ -11,6 +11,10 @@ exploration with a constant diagonal covariance)::
     theta_k = mean + sigma * eps_k,  eps_k ~ N(0, I)                 (ask)
     mean   <- mean + sum_{i in B} R_i (theta_i - mean) / sum_{i in B} R_i   (tell)
 
+(with ``noise_matrix`` M: ``theta_k = mean + sigma * (M eps_k)``, eps_k ~ N(0, I_m),
+a correlated exploration of covariance ``diag(sigma) M M^T diag(sigma)``; the
+exploration covariance is a free choice of PoWER, Kober & Peters 2011 section 3)
+
 where ``B`` is the set of the ``n_best`` rollouts with the highest rewards seen
 so far (all iterations, the current one included) and ``R_i >= 0`` is the
 return of rollout ``i``. The return for a terminal-reward task is the terminal
@@ -48,6 +52,10 @@ class PoWER:
     decay : float, default 1.0
         Factor in (0, 1] applied to ``sigma`` after every ``tell`` (1.0 keeps
         the exploration constant).
+    noise_matrix : array_like, shape (n, m), optional
+        Correlated exploration: :meth:`ask` returns ``mean + sigma * (M @ eps)``
+        with eps ~ N(0, I_m) (m may be larger or smaller than n). None (default):
+        independent noise, ``mean + sigma * eps``.
 
     Attributes
     ----------
@@ -64,6 +72,7 @@ class PoWER:
         n_best: int = 10,
         rng: np.random.Generator | None = None,
         decay: float = 1.0,
+        noise_matrix=None,
     ) -> None:
         m = np.array(mean, dtype=float)
         if m.ndim != 1 or m.size == 0 or not np.all(np.isfinite(m)):
@@ -79,6 +88,14 @@ class PoWER:
             raise ValueError(f"PoWER decay must be in (0, 1], got {decay!r}")
         if rng is None or not isinstance(rng, np.random.Generator):
             raise ValueError("PoWER needs an explicit numpy.random.Generator as rng")
+        if noise_matrix is not None:
+            noise_matrix = np.array(noise_matrix, dtype=float)
+            if noise_matrix.ndim != 2 or noise_matrix.shape[0] != m.size or noise_matrix.shape[1] == 0:
+                raise ValueError(f"PoWER noise_matrix must have shape ({m.size}, m) with m >= 1, "
+                                 f"got shape {noise_matrix.shape}")
+            if not np.all(np.isfinite(noise_matrix)):
+                raise ValueError("PoWER noise_matrix must be finite")
+        self.noise_matrix = noise_matrix
         self._mean = m
         self.sigma = s
         self.n_best = int(n_best)
@@ -113,8 +130,10 @@ class PoWER:
         return np.array(self._thetas), np.array(self._rewards)
 
     def ask(self) -> np.ndarray:
-        """Sample one exploratory parameter vector ``mean + sigma * N(0, I)``."""
-        return self._mean + self.sigma * self.rng.standard_normal(self.dim)
+        """Sample one exploratory parameter vector ``mean + sigma * N(0, I)`` (``mean + sigma * M N(0, I_m)``)."""
+        if self.noise_matrix is None:
+            return self._mean + self.sigma * self.rng.standard_normal(self.dim)
+        return self._mean + self.sigma * (self.noise_matrix @ self.rng.standard_normal(self.noise_matrix.shape[1]))
 
     def tell(self, theta, reward: float) -> None:
         """Report the return of a rollout executed with ``theta`` and update the mean.
