@@ -10,12 +10,10 @@ terminal reward and the task metrics (for pouring: filling error
 
 from __future__ import annotations
 
-import json
-from pathlib import Path
-
 import numpy as np
 
 from kinpractice.learn.backends import make_backend, rollout_seed
+from kinpractice.tasks.base import load_queries_file
 
 __all__ = ["evaluate_generalization", "load_queries_file", "make_generalizer", "GENERALIZERS", "EVALUATION_SEED_KEY"]
 
@@ -37,40 +35,6 @@ def make_generalizer(method: str):
     if method == "lwr":
         return LWRGeneralizer()
     raise ValueError(f"unknown generalization method {method!r}; expected one of {', '.join(GENERALIZERS)}")
-
-
-def load_queries_file(path, query_space) -> np.ndarray:
-    """Read test queries from a JSON file holding a list of ``[q_1, ..., q_m]`` lists (task units).
-
-    Raises
-    ------
-    FileNotFoundError
-        The file does not exist.
-    ValueError
-        It is not JSON, not a non-empty list of m-number lists, or a query is
-        outside the task's query space (the message names the first bad one).
-    """
-    p = Path(path)
-    if not p.is_file():
-        raise FileNotFoundError(f"queries file {p} does not exist")
-    try:
-        data = json.loads(p.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise ValueError(f"queries file {p} is not valid JSON ({exc})") from None
-    m = query_space.dim
-    names = ", ".join(query_space.names)
-    if not isinstance(data, list) or not data:
-        raise ValueError(f"queries file {p} must hold a non-empty JSON list of [{names}] lists")
-    out = []
-    for i, row in enumerate(data):
-        if (not isinstance(row, list) or len(row) != m
-                or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in row)):
-            raise ValueError(f"queries file {p}: entry {i} is {json.dumps(row)}; expected a list of {m} numbers [{names}]")
-        try:
-            out.append(query_space.validate(row))
-        except ValueError as exc:
-            raise ValueError(f"queries file {p}: entry {i}: {exc}") from None
-    return np.array(out)
 
 
 def _mean(values) -> float | None:

@@ -249,10 +249,15 @@ class CollectConfig:
         return self
 
     def to_json(self) -> dict[str, Any]:
-        d = asdict(self)
-        for k in ("distance_m", "angle_rad"):
-            d[k] = None if d[k] is None else [float(v) for v in d[k]]
-        return d
+        return config_json(self)
+
+
+def config_json(config) -> dict[str, Any]:
+    """A collection or learning config as JSON: its fields, the target box as plain float lists (or None)."""
+    d = asdict(config)
+    for k in ("distance_m", "angle_rad"):
+        d[k] = None if d[k] is None else [float(v) for v in d[k]]
+    return d
 
 
 #: Default target box relative to the start throw's landing: distance and angle offsets (metres, radians).

@@ -36,7 +36,7 @@ number of throws until the first hit (1-based; ``None`` when no hit).
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from typing import Any, Callable
 
 import numpy as np
@@ -151,10 +151,9 @@ class LearningConfig:
         return self
 
     def to_json(self) -> dict[str, Any]:
-        d = asdict(self)
-        for k in ("distance_m", "angle_rad"):
-            d[k] = None if d[k] is None else [float(v) for v in d[k]]
-        return d
+        from kinpractice.experiments.throwing import config_json
+
+        return config_json(self)
 
 
 def _xy(queries: np.ndarray) -> np.ndarray:

@@ -12,7 +12,9 @@ fresh world in the calling process for every rollout.
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
@@ -118,3 +120,40 @@ class Task(Protocol):
     def demonstrate(self, query: np.ndarray, seed: int = 0) -> Any:
         """The scripted teacher guides the arm at ``query``; returns the recording."""
         ...
+
+
+def load_queries_file(path, query_space: QuerySpace, check=None) -> np.ndarray:
+    """Read queries from a JSON file holding a list of ``[q_1, ..., q_m]`` lists (task units).
+
+    Every query is validated by ``check`` (a task's own check, e.g. one that
+    also knows the bottle's capacity) or, when None, by ``query_space.validate``.
+
+    Raises
+    ------
+    FileNotFoundError
+        The file does not exist.
+    ValueError
+        It is not JSON, not a non-empty list of m-number lists, or a query is
+        outside the task's query space (the message names the first bad one).
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise FileNotFoundError(f"queries file {p} does not exist")
+    try:
+        data = json.loads(p.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise ValueError(f"queries file {p} is not valid JSON ({exc})") from None
+    m = query_space.dim
+    names = ", ".join(query_space.names)
+    if not isinstance(data, list) or not data:
+        raise ValueError(f"queries file {p} must hold a non-empty JSON list of [{names}] lists")
+    out = []
+    for i, row in enumerate(data):
+        if (not isinstance(row, list) or len(row) != m
+                or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in row)):
+            raise ValueError(f"queries file {p}: entry {i} is {json.dumps(row)}; expected a list of {m} numbers [{names}]")
+        try:
+            out.append((check or query_space.validate)(row))
+        except ValueError as exc:
+            raise ValueError(f"queries file {p}: entry {i}: {exc}") from None
+    return np.array(out)

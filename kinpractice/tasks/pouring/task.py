@@ -31,6 +31,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from kinpractice.tasks.base import Outcome, QuerySpace
+from kinpractice.tasks.base import load_queries_file as _load_queries
 from kinpractice.tasks.pouring.teacher import (
     BOTTLE_IN_FLANGE_ROTATION,
     PourScript,
@@ -520,28 +521,7 @@ def movement_record(task: PouringTask, query, dmp, recording=None, outcome: Outc
 # ---------------------------------------------------------------------- command line
 def load_queries_file(path, task: PouringTask) -> np.ndarray:
     """Queries from a JSON file holding a list of [x, y, v] (metres, metres, litres); every one validated."""
-    import json
-    from pathlib import Path
-
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"queries file {path} does not exist")
-    try:
-        data = json.loads(path.read_text())
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise ValueError(f"queries file {path} is not valid JSON ({exc}); expected a list of [x, y, v]") from None
-    if not isinstance(data, list) or not data:
-        raise ValueError(f"queries file {path} must hold a non-empty JSON list of [x, y, v], got {type(data).__name__}")
-    out = []
-    for i, item in enumerate(data):
-        if (not isinstance(item, list) or len(item) != 3
-                or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in item)):
-            raise ValueError(f"queries file {path}: entry {i} must be [x, y, v] (three numbers), got {item!r}")
-        try:
-            out.append(task.check_query(item))
-        except ValueError as exc:
-            raise ValueError(f"queries file {path}: entry {i}: {exc}") from None
-    return np.array(out)
+    return _load_queries(path, task.query_space, check=task.check_query)
 
 
 def parse_query(text: str, task: PouringTask) -> np.ndarray:
