@@ -83,9 +83,16 @@ class TaskExperiment(ABC):
     def demonstrate(self, task, query, seed: int):
         """One demonstration at ``query``: a :class:`kinpractice.knowledge.Movement` (source 'demonstration')."""
 
-    @abstractmethod
+    #: Fractions of each query dimension's training range where the test queries lie (seed A, Fig. 5:
+    #: a 3 x 3 grid of positions between the demonstrated ones, at two in-between volumes), and a
+    #: smaller set for quick runs. An experiment with another query dimension sets its own.
+    test_levels: ClassVar[tuple] = ((0.25, 0.5, 0.75), (0.25, 0.5, 0.75), (1 / 3, 2 / 3))
+    quick_test_levels: ClassVar[tuple] = ((0.3, 0.7), (0.3, 0.7), (0.5,))
+
     def test_queries(self, task, training_queries: np.ndarray, quick: bool = False) -> np.ndarray:
         """Default test queries (n, m) situated between ``training_queries`` (seed A, Fig. 5)."""
+        lo, hi = np.min(training_queries, axis=0), np.max(training_queries, axis=0)
+        return in_between_queries(lo, hi, self.quick_test_levels if quick else self.test_levels)
 
     def metrics(self, outcome) -> dict[str, float]:
         """Task metrics of one rollout (keys of :attr:`metric_units`), from the sensor readings."""

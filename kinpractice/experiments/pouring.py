@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from kinpractice.experiments.base import TaskExperiment, in_between_queries
+from kinpractice.experiments.base import TaskExperiment
 from kinpractice.experiments.reproduction import seed_a_reproduction
 
 __all__ = ["PouringExperiment", "REPRODUCTION"]
@@ -62,12 +62,6 @@ class PouringExperiment(TaskExperiment):
         replay = task.execute(dmp, query, seed=seed)
         return movement_record(task, query, dmp, recording=recording, outcome=replay, seed=seed,
                                source="demonstration")
-
-    def test_queries(self, task, training_queries, quick: bool = False) -> np.ndarray:
-        lo, hi = np.min(training_queries, axis=0), np.max(training_queries, axis=0)
-        if quick:
-            return in_between_queries(lo, hi, [(0.3, 0.7), (0.3, 0.7), (0.5,)])
-        return in_between_queries(lo, hi, [(0.25, 0.5, 0.75), (0.25, 0.5, 0.75), (1 / 3, 2 / 3)])
 
     def metrics(self, outcome) -> dict[str, float]:
         m = outcome.measurements

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from kinpractice.experiments.base import TaskExperiment, in_between_queries
+from kinpractice.experiments.base import TaskExperiment
 from kinpractice.tasks.base import Outcome, QuerySpace
 
 __all__ = ["Reach3Task", "Reach3Experiment", "planar_fk"]
@@ -123,12 +123,6 @@ class Reach3Experiment(TaskExperiment):
         dmp = DMP.fit(rec["t"], rec["q"], n_basis=self.n_basis)
         return Movement(task.name, query, dmp.to_vector(), layout=dmp_layout(dmp), trajectory=rec,
                         source="demonstration", seed=int(seed))
-
-    def test_queries(self, task, training_queries, quick: bool = False) -> np.ndarray:
-        lo, hi = np.min(training_queries, axis=0), np.max(training_queries, axis=0)
-        if quick:
-            return in_between_queries(lo, hi, [(0.3, 0.7), (0.3, 0.7), (0.5,)])
-        return in_between_queries(lo, hi, [(0.25, 0.5, 0.75), (0.25, 0.5, 0.75), (1 / 3, 2 / 3)])
 
     def metrics(self, outcome) -> dict[str, float]:
         m = outcome.measurements
