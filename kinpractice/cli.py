@@ -46,7 +46,9 @@ def main(argv: list[str] | None = None) -> int:
     try:
         result = args.func(args)
     except (UserError, ValueError, FileNotFoundError, IsADirectoryError, PermissionError) as exc:
-        print(f"kinpractice {args.command}: error: {exc}", file=sys.stderr)
+        # One line whatever the message holds (a file name or a quoted value may contain newlines).
+        message = " ".join(str(exc).split())
+        print(f"kinpractice {args.command}: error: {message}", file=sys.stderr)
         return 2
     except BrokenPipeError:
         # The reader of our output (e.g. `| head`) went away: not an error of ours.

@@ -394,7 +394,7 @@ def test_damaged_or_pickled_array_blob(tmp_path):
     con.commit()
     con.close()
     with KnowledgeBase(path) as kb:
-        with pytest.raises(KnowledgeBaseError, match=r"trajectory 'q' of movement 1 is not a valid \.npy array.*allow_pickle"):
+        with pytest.raises(KnowledgeBaseError, match=r"movement 1 in .*: trajectory array 'q' is not a valid \.npy array.*allow_pickle"):
             kb.get(1)
-        with pytest.raises(KnowledgeBaseError, match=r"query of movement 2 is not a valid \.npy array"):
+        with pytest.raises(KnowledgeBaseError, match=r"movement 2 in .*: column query is not a valid \.npy array"):
             kb.get(2)

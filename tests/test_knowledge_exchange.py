@@ -69,7 +69,7 @@ def test_import_is_one_transaction_and_ids_may_be_renumbered(filled, tmp_path):
 def test_export_refuses_to_overwrite_and_bad_exports_are_reported(filled, tmp_path):
     out = tmp_path / "export"
     export_database(filled, out)
-    with pytest.raises(ValueError, match="already holds a knowledge export"):
+    with pytest.raises(ValueError, match="is not empty; expected a new or empty directory"):
         export_database(filled, out)
     with pytest.raises(FileNotFoundError, match="has no movements.json"):
         import_database(tmp_path, tmp_path / "x.db")
@@ -159,7 +159,7 @@ def test_cli_errors_are_one_line_with_exit_2(filled, tmp_path, capsys):
         (["db", "info", str(tmp_path / "missing.db")], "missing.db does not exist"),
         (["db", "info", str(foreign)], "SQLite database of another application"),
         (["db", "info", str(noise)], "not an SQLite file at all"),
-        (["db", "export", str(filled), str(out)], "already holds a knowledge export"),
+        (["db", "export", str(filled), str(out)], "is not empty; expected a new or empty"),
         (["db", "import", str(out), str(tmp_path / "n.db")], "is not a knowledge export"),
         (["db", "import", str(tmp_path / "nowhere"), str(tmp_path / "n.db")], "does not exist"),
     ]

@@ -7,6 +7,8 @@ import json
 import time
 from pathlib import Path
 
+from kinpractice.commands._output import FILE_RULE, DIRECTORY_RULE, output_file, output_folder
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
@@ -18,18 +20,20 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.set_defaults(func=lambda args: _missing_action(parser))
 
     info = actions.add_parser("info", help="summary: movements per task and source, query ranges, rewards, state")
-    info.add_argument("file", type=Path, help="knowledge database (SQLite)")
+    info.add_argument("file", type=Path, help="knowledge database (SQLite), opened read-only")
     info.add_argument("--json", action="store_true", help="print the summary as JSON")
     info.set_defaults(func=_info)
 
     export = actions.add_parser("export", help="write every movement to DIR as movements.json + one npz each")
-    export.add_argument("file", type=Path, help="knowledge database (SQLite)")
-    export.add_argument("directory", type=Path, help="new or empty directory")
+    export.add_argument("file", type=Path, help="knowledge database (SQLite), opened read-only")
+    export.add_argument("directory", type=Path, help=f"new or empty directory ({DIRECTORY_RULE}); a non-empty one is "
+                        "refused")
     export.set_defaults(func=_export)
 
     imp = actions.add_parser("import", help="read an export directory into a knowledge database")
     imp.add_argument("directory", type=Path, help="directory written by 'kinpractice db export'")
-    imp.add_argument("file", type=Path, help="knowledge database, created if missing")
+    imp.add_argument("file", type=Path, help=f"knowledge database, created if missing ({FILE_RULE}); a failed "
+                     "import stores nothing and creates no file")
     imp.add_argument(
         "--new-ids",
         action="store_true",
@@ -81,6 +85,7 @@ def _info(args: argparse.Namespace) -> int:
 def _export(args: argparse.Namespace) -> int:
     from kinpractice.knowledge import KnowledgeBase, export_database
 
+    output_folder(args.directory, "DIR", empty=True)
     with KnowledgeBase(args.file, readonly=True) as kb:
         n = len(kb)
         index = export_database(kb, args.directory)
@@ -91,6 +96,7 @@ def _export(args: argparse.Namespace) -> int:
 def _import(args: argparse.Namespace) -> int:
     from kinpractice.knowledge import import_database
 
+    output_file(args.file, "FILE")
     ids = import_database(args.directory, args.file, keep_ids=not args.new_ids)
     print(f"imported {len(ids)} movements from {args.directory} into {args.file}")
     return 0

@@ -45,15 +45,16 @@ def run(args: argparse.Namespace) -> int:
 
     from kinpractice.primitives import DMP
 
+    from kinpractice.commands._output import check_seed, output_file, output_folder
+
     out = Path(args.out)
     if out.suffix.lower() == ".png":
-        png = out
-        png.parent.mkdir(parents=True, exist_ok=True)
+        png = output_file(out)
     else:
-        if out.exists() and not out.is_dir():
-            raise ValueError(f"--out {out} exists and is not a directory; give a directory or a .png file")
-        out.mkdir(parents=True, exist_ok=True)
-        png = out / "dmp_demo.png"
+        png = output_folder(out) / "dmp_demo.png"
+    check_seed(args.seed)
+    if args.n_basis < 1:
+        raise ValueError(f"--n-basis must be a positive integer, got {args.n_basis}")
     t, y = synthetic_demonstration(args.duration, args.rate, args.seed)
     dmp = DMP.fit(t, y, n_basis=args.n_basis)
     traj = dmp.rollout(dt=1.0 / args.rate, duration=t[-1])
@@ -71,6 +72,7 @@ def run(args: argparse.Namespace) -> int:
     axes[0].set_title(f"DMP, {args.n_basis} basis functions per joint: RMS error {rms:.2e} rad ({rel:.1e} of range)")
     axes[-1].set_xlabel("time [s]")
     fig.tight_layout()
+    png.parent.mkdir(exist_ok=True)
     fig.savefig(png, dpi=100)
     plt.close(fig)
     print(f"rms_error_rad {rms:.6g}")
@@ -80,12 +82,15 @@ def run(args: argparse.Namespace) -> int:
 
 
 def register(subparsers) -> None:
+    from kinpractice.commands._output import FILE_RULE, DIRECTORY_RULE
+
     parser = subparsers.add_parser("demo", help="small self-contained demonstrations",
                                    description="Small self-contained demonstrations of the library.")
     demos = parser.add_subparsers(dest="demo", metavar="DEMO")
     dmp = demos.add_parser("dmp", help="fit a DMP to a synthetic 7-DoF demonstration and plot it",
                            description=__doc__.splitlines()[0])
-    dmp.add_argument("--out", required=True, help="output directory (writes dmp_demo.png) or a .png file path")
+    dmp.add_argument("--out", required=True, help=f"output folder, {DIRECTORY_RULE} (writes dmp_demo.png), or a .png "
+                     f"file ({FILE_RULE})")
     dmp.add_argument("--n-basis", type=int, default=20, help="basis functions per joint (default 20, seed A)")
     dmp.add_argument("--duration", type=float, default=2.0, help="demonstration length in seconds (default 2)")
     dmp.add_argument("--rate", type=float, default=500.0, help="sampling rate in Hz (default 500)")

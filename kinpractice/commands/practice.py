@@ -28,7 +28,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("task", choices=sorted(EXPERIMENTS), help="task to practise")
-    parser.add_argument("--db", type=Path, required=True, help="knowledge database with the demonstrations; grows in place")
+    parser.add_argument("--db", type=Path, required=True, help="knowledge database with the demonstrations (must exist); grows in place")
     parser.add_argument("--add", type=int, required=True, metavar="N", help="number of new query points to practise (the paper: 40)")
     add_search_options(parser)
     parser.add_argument("--run", default="practice", help="name of the run in the database (default: practice)")
@@ -74,11 +74,17 @@ def run(args: argparse.Namespace, callback=None) -> int:
     from kinpractice.experiments.practice import practice
     from kinpractice.knowledge import KnowledgeBase
 
+    from kinpractice.commands._output import check_seed, output_file
+
     experiment = get_experiment(args.task)
     cfg = search_config(experiment, args)
     check_workers(args)
+    check_seed(args.seed)
     if args.add < 1:
         raise ValueError(f"--add must be a positive number of new movements, got {args.add}")
+    if not args.run.strip() or ":" in args.run:
+        raise ValueError(f"--run must be a non-empty name without ':', got {args.run!r}")
+    output_file(args.db, "--db", must_exist=True)
     with KnowledgeBase(args.db) as kb, stdout_to_stderr():
         task = experiment.make_task()
         result = practice(experiment, task, kb, args.add, method=args.method, config=cfg, seed=args.seed,

@@ -14,6 +14,7 @@ Extension point: every task gets its own sub-subcommand (``record pouring``,
 
 from __future__ import annotations
 
+from kinpractice.commands._output import FILE_RULE
 from kinpractice.commands._per_task import register_per_task
 
 #: Modules whose ``register_record(subparsers)`` adds a ``record <task>`` sub-subcommand.
@@ -56,6 +57,6 @@ def register(subparsers) -> None:
     register_per_task(
         subparsers, "record", "record scripted demonstrations into a knowledge database",
         modules=TASK_COMMAND_MODULES, hook="register_record", functions=RECORDERS,
-        function_help="record a {task} demonstration", out_help="knowledge database file (SQLite), created if missing",
+        function_help="record a {task} demonstration", out_help=f"knowledge database file (SQLite), created if missing ({FILE_RULE})",
         seed_help="seed of the teacher's variation (default 0)",
     )

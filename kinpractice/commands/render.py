@@ -8,6 +8,7 @@ options ``--out`` and ``--seed``.
 
 from __future__ import annotations
 
+from kinpractice.commands._output import FILE_RULE, output_file
 from kinpractice.commands._per_task import register_per_task
 
 #: Modules whose ``register_render(subparsers)`` adds a ``render <task>`` sub-subcommand.
@@ -20,8 +21,7 @@ def _render_throwing(args) -> int:
     from kinpractice.tasks.throwing import ThrowingTask
     from kinpractice.tasks.throwing.render import render_throw
 
-    if not str(args.out).lower().endswith(".gif"):
-        raise ValueError(f"--out must name a .gif file, got {args.out!r}")
+    output_file(args.out, suffix=".gif")
     task = ThrowingTask()
     demo = task.demonstrate(seed=args.seed)
     query = task.query_space.denormalize(np.full(task.query_space.dim, 0.5))
@@ -39,6 +39,6 @@ def register(subparsers) -> None:
     register_per_task(
         subparsers, "render", "render one execution of a task as a GIF",
         modules=TASK_COMMAND_MODULES, hook="register_render", functions=RENDERERS,
-        function_help="render a {task} execution as a GIF", out_help="output .gif file",
+        function_help="render a {task} execution as a GIF", out_help=f"output .gif file ({FILE_RULE})", out_suffix=".gif",
         seed_help="seed of the demonstration (default 0)",
     )

@@ -57,11 +57,25 @@ def register(subparsers: argparse._SubParsersAction) -> None:
             broken[rep.name] = f"{type(exc).__name__}: {exc}"
             sub.set_defaults(func=_unavailable(rep.name, broken[rep.name]))
             continue
-        sub.set_defaults(func=rep.run)
+        sub.set_defaults(func=_checked(rep.run))
     for name, error in broken.items():
         if name not in {rep.name for rep in found}:
             sub = names.add_parser(name, help=f"(unavailable: {error})", add_help=False)
             sub.set_defaults(func=_unavailable(name, error))
+
+
+def _checked(run):
+    """``run`` after checking the report folder (``--out``) and ``--seed``, before any work."""
+    from kinpractice.commands._output import check_seed, output_folder
+
+    def checked(args: argparse.Namespace) -> int:
+        if getattr(args, "out", None) is not None:
+            output_folder(args.out, "--out")
+        if getattr(args, "seed", None) is not None:
+            check_seed(args.seed)
+        return run(args)
+
+    return checked
 
 
 def _unavailable(name: str, error: str):

@@ -92,10 +92,15 @@ def _collect_config(args, task):
 
 
 def _check_db_path(path: Path) -> None:
-    if path.is_dir():
-        raise ValueError(f"--db {path} is a directory, expected a database file")
-    if not path.parent.is_dir():
-        raise FileNotFoundError(f"--db {path}: directory {path.parent} does not exist")
+    from kinpractice.commands._output import output_file
+
+    output_file(path, "--db")
+
+
+def _check_out_folder(path: Path) -> None:
+    from kinpractice.commands._output import output_folder
+
+    output_folder(path, "--out")
 
 
 # ------------------------------------------------------------------------- collect
@@ -141,8 +146,7 @@ def _run_study(args) -> int:
         raise ValueError(f"--n-test must be positive, got {args.n_test}")
     if args.max_epochs < 1 or args.patience < 1:
         raise ValueError("--max-epochs and --patience must be positive")
-    if args.out.exists() and not args.out.is_dir():
-        raise ValueError(f"--out {args.out} exists and is not a directory")
+    _check_out_folder(args.out)
     task_name = "throwing_synthetic" if args.task == "synthetic" else "throwing"
     with KnowledgeBase(args.db, readonly=True) as kb:
         thetas, _, tau = collected_throws(kb, task_name)
@@ -191,8 +195,7 @@ def _run_learn(args) -> int:
     for name in ("latent_dim", "train_size", "max_epochs", "patience"):
         if getattr(args, name) < 1:
             raise ValueError(f"--{name.replace('_', '-')} must be a positive integer, got {getattr(args, name)}")
-    if args.out.exists() and not args.out.is_dir():
-        raise ValueError(f"--out {args.out} exists and is not a directory")
+    _check_out_folder(args.out)
     model = load_latent_model(args.model) if args.model is not None else None
     task = make_task(args.task)
     with KnowledgeBase(args.db, readonly=True) as kb:
@@ -240,7 +243,8 @@ def add_reproduce_arguments(p) -> None:
                    help="small sizes (130 rollouts, 3x3 study, 6 runs x 20 throws per case) instead of seed B's "
                    "(900 rollouts, 6x9 study, 25 runs x 40 throws)")
     p.add_argument("--out", type=Path, default=Path("reproduce-throwing"),
-                   help="report folder (default ./reproduce-throwing); a rerun continues in it")
+                   help="report folder (default ./reproduce-throwing; created if missing, its parent directory must "
+                   "exist); a rerun continues in it")
     _add_task(p)
     _add_backend(p)
     p.add_argument("--quiet", action="store_true", help="no progress output")
@@ -254,8 +258,7 @@ def run_reproduce(args) -> int:
 
     if args.seed < 0:
         raise ValueError(f"--seed must be a non-negative integer, got {args.seed}")
-    if args.out.exists() and not args.out.is_dir():
-        raise ValueError(f"--out {args.out} exists and is not a directory")
+    _check_out_folder(args.out)
     backend = _backend(args)
     bar = {}
 
@@ -309,7 +312,8 @@ def register(subparsers) -> None:
     c = sub.add_parser("collect", help="PoWER learns to hit targets; every rollout goes into the database",
                        description="PoWER in the 164-D CDMP space learns to hit targets from the demonstrated throw; "
                        "every rollout is stored. Resumable: --rollouts is the total wanted in the database.")
-    c.add_argument("--db", type=Path, required=True, help="knowledge database (SQLite), created if missing")
+    c.add_argument("--db", type=Path, required=True,
+                   help="knowledge database (SQLite), created if missing (its directory must exist)")
     c.add_argument("--rollouts", type=int, required=True, metavar="N", help="total rollouts wanted in the database")
     _add_collect_options(c)
     _add_task(c)
@@ -321,7 +325,8 @@ def register(subparsers) -> None:
                        description="Autoencoder (and PCA) reconstruction error of held-out throws for every database "
                        "size x latent size; writes study.json and heat maps into --out.")
     s.add_argument("--db", type=Path, required=True, help="database written by `throw collect`")
-    s.add_argument("--out", type=Path, required=True, help="output folder")
+    s.add_argument("--out", type=Path, required=True,
+                   help="output folder (created if missing; its parent directory must exist)")
     s.add_argument("--sizes", type=_ints, default=[25, 50, 100, 200, 400, 800],
                    help="database sizes (default 25,50,100,200,400,800)")
     s.add_argument("--latent", type=_ints, default=list(range(2, 11)), help="latent sizes (default 2-10)")
@@ -339,7 +344,8 @@ def register(subparsers) -> None:
     ln.add_argument("--db", type=Path, required=True, help="database written by `throw collect`")
     ln.add_argument("--model", type=Path, default=None,
                     help="autoencoder file (.npz); default: train one on the database (--latent-dim, --train-size)")
-    ln.add_argument("--out", type=Path, required=True, help="output folder")
+    ln.add_argument("--out", type=Path, required=True,
+                    help="output folder (created if missing; its parent directory must exist)")
     ln.add_argument("--latent-dim", type=int, default=4, help="L of a model trained here (default 4)")
     ln.add_argument("--train-size", type=int, default=200, help="throws a model trained here sees (default 200)")
     ln.add_argument("--max-epochs", type=int, default=2000, help="training epochs of a model trained here")

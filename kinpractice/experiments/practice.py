@@ -97,6 +97,8 @@ def practice(
 
     if int(n_new) != n_new or n_new < 1:
         raise ValueError(f"the number of new movements must be a positive integer, got {n_new!r}")
+    if isinstance(seed, bool) or int(seed) != seed or seed < 0:
+        raise ValueError(f"the run seed must be a non-negative integer, got {seed!r}")
     cfg = config if config is not None else experiment.search_config()
     cfg.validate()
     check_practice_database(kb, task.name, method)
@@ -113,9 +115,15 @@ def practice(
     state = kb.get_state(f"{run}:{task.name}") or {}
     done = int(state.get("next", 0))
     history = state.get("history", [])
-    if recorded is None:
-        kb.set_state(key, options)
+    # The backend is made before the options are stored, so one that cannot start stores nothing.
     runner = make_backend(backend, workers) if isinstance(backend, str) else backend
+    if recorded is None:
+        try:
+            kb.set_state(key, options)
+        except BaseException:
+            if isinstance(backend, str):
+                runner.close()
+            raise
     show = sys.stderr.isatty() if progress is None else bool(progress)
     bar = tqdm(total=int(n_new), initial=min(done, int(n_new)), desc=f"practice {task.name}", unit="movement",
                disable=not show, file=sys.stderr, dynamic_ncols=True)

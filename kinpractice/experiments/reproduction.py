@@ -89,7 +89,8 @@ def seed_a_reproduction(experiment_name: str, help: str, n_new: int, n_new_quick
                             help=f"{n_new_quick} new movements instead of {n_new} and fewer test queries "
                             "(minutes on 2 cores)")
         parser.add_argument("--out", type=Path, default=Path(f"reproduce-{experiment_name}"),
-                            help=f"report folder (default: ./reproduce-{experiment_name}); a rerun continues in it")
+                            help=f"report folder (default: ./reproduce-{experiment_name}; created if missing, its parent "
+                            "directory must exist); a rerun continues in it")
         parser.add_argument("--add", type=int, default=None, metavar="N",
                             help=f"new movements to practise (default {n_new}, with --quick {n_new_quick})")
         parser.add_argument("--demos", type=Path, default=None, metavar="DB",

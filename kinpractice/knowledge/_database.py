@@ -38,6 +38,7 @@ import numpy as np
 
 from kinpractice import __version__
 from kinpractice.knowledge._movement import SOURCES, Movement, dumps_json
+from kinpractice.userjson import one_line, parse_json
 
 FORMAT = "kinpractice-knowledge"
 SCHEMA_VERSION = 1
@@ -105,11 +106,82 @@ def array_to_bytes(array: np.ndarray) -> bytes:
 
 
 def array_from_bytes(blob: bytes, what: str) -> np.ndarray:
-    """Inverse of :func:`array_to_bytes`; refuses pickled data."""
+    """Inverse of :func:`array_to_bytes`; refuses pickled data and anything but a numeric or bool array."""
+    if not isinstance(blob, bytes):
+        raise KnowledgeBaseError(f"{what} is a {type(blob).__name__} value; expected .npy bytes (a BLOB)")
     try:
-        return np.load(io.BytesIO(blob), allow_pickle=False)
-    except (ValueError, OSError, EOFError) as exc:
-        raise KnowledgeBaseError(f"{what} is not a valid .npy array: {exc}") from None
+        array = np.load(io.BytesIO(blob), allow_pickle=False)
+    except (ValueError, OSError, EOFError, MemoryError) as exc:
+        raise KnowledgeBaseError(f"{what} is not a valid .npy array: {one_line(exc)}") from None
+    if not isinstance(array, np.ndarray) or array.dtype.kind not in "biufc":
+        kind = array.dtype if isinstance(array, np.ndarray) else type(array).__name__
+        raise KnowledgeBaseError(f"{what} is an array of dtype {kind}; expected a numeric or bool array")
+    return array
+
+
+def vector_from_bytes(blob: bytes, what: str) -> np.ndarray:
+    """A query or parameter vector: .npy bytes of a non-empty 1-D array of finite real numbers, as float64."""
+    array = array_from_bytes(blob, what)
+    if array.ndim != 1 or array.size == 0:
+        raise KnowledgeBaseError(f"{what} has shape {array.shape}; expected a non-empty 1-D array")
+    if array.dtype.kind not in "iuf":
+        raise KnowledgeBaseError(f"{what} has dtype {array.dtype}; expected real numbers (float64)")
+    array = array.astype(np.float64, copy=False)
+    if not np.all(np.isfinite(array)):
+        raise KnowledgeBaseError(f"{what} holds NaN or infinite values; expected finite numbers")
+    return array
+
+
+def _real_or_none(value: Any, what: str) -> float | None:
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise KnowledgeBaseError(f"{what} is {one_line(repr(value), 80)}; expected a number or NULL")
+    if isinstance(value, int) and abs(value) > 2**53:
+        raise KnowledgeBaseError(f"{what} is the integer {value}; expected a number a float holds exactly")
+    value = float(value)
+    if not np.isfinite(value):
+        raise KnowledgeBaseError(f"{what} is {value}; expected a finite number or NULL")
+    return value
+
+
+def _text(value: Any, what: str) -> str:
+    if not isinstance(value, str):
+        raise KnowledgeBaseError(f"{what} is {one_line(repr(value), 80)}; expected text")
+    return value
+
+
+def _json_text(value: Any, what: str, kind: type | None = None) -> Any:
+    try:
+        data = parse_json(_text(value, what), what)
+    except KnowledgeBaseError:
+        raise
+    except ValueError as exc:
+        raise KnowledgeBaseError(str(exc)) from None
+    if kind is not None and not isinstance(data, kind):
+        raise KnowledgeBaseError(f"{what} is JSON {one_line(value, 60)}; expected a JSON object")
+    return data
+
+
+def _seed_value(value: Any, what: str) -> int | None:
+    # Seeds are stored as decimal text (numpy seeds may exceed 64 bits); an INTEGER is accepted too.
+    if value is None:
+        return None
+    if isinstance(value, int) and not isinstance(value, bool):
+        return value
+    if isinstance(value, str) and value.strip().lstrip("-").isdigit() and len(value) <= 100:
+        return int(value)
+    raise KnowledgeBaseError(f"{what} is {one_line(repr(value), 80)}; expected a decimal integer or NULL")
+
+
+def _float_text(value: Any) -> Any:
+    """A number stored as text (the meta table's 'created') as a float; other values unchanged, to be refused."""
+    if isinstance(value, str):
+        try:
+            return float(value)
+        except ValueError:
+            return value
+    return value
 
 
 def _describe_foreign_bytes(head: bytes) -> str:
@@ -226,6 +298,10 @@ class KnowledgeBase:
                 )
         if not exists and not self.path.parent.is_dir():
             raise FileNotFoundError(f"cannot create {self.path}: directory {self.path.parent} does not exist")
+        # A read-only connection to a WAL database creates the -wal and -shm files when they are missing
+        # but, unlike a writer, cannot remove them when it closes: close() does that for files it caused.
+        self._journal_files = [Path(f"{self.path}-wal"), Path(f"{self.path}-shm")]
+        self._left_journal = readonly and not any(f.exists() for f in self._journal_files)
         try:
             if readonly:
                 uri = f"{self.path.resolve().as_uri()}?mode=ro"
@@ -250,13 +326,13 @@ class KnowledgeBase:
                         self._conn.execute("ROLLBACK")
                     time.sleep(0.02)
         except sqlite3.DatabaseError as exc:
-            self._conn.close()
+            self.close()
             raise KnowledgeBaseError(
                 f"{self.path} is a damaged or unreadable SQLite file ({exc}){_truncation_note(self.path)}; "
                 "expected a kinpractice knowledge database"
             ) from None
         except BaseException:
-            self._conn.close()
+            self.close()
             raise
 
     # -- opening ---------------------------------------------------------------------------
@@ -342,11 +418,13 @@ class KnowledgeBase:
                 )
         self.meta = meta
         if verify:
-            problems = [row[0] for row in self._conn.execute("PRAGMA quick_check(5)")]
+            problems = [one_line(row[0]) for row in self._conn.execute("PRAGMA quick_check(100)")]
             if problems != ["ok"]:
+                more = f" (and {len(problems) - 1} more problems)" if len(problems) > 1 else ""
+                first = problems[0].replace("*** in database main *** ", "")
                 raise KnowledgeBaseError(
                     f"{self.path} is a corrupt SQLite file{_truncation_note(self.path)}: "
-                    f"SQLite's check reports {'; '.join(problems)}"
+                    f"SQLite's check reports {first}{more}; expected an intact kinpractice knowledge database"
                 )
 
     # -- plumbing --------------------------------------------------------------------------
@@ -389,10 +467,34 @@ class KnowledgeBase:
             raise KnowledgeBaseError(f"reading {self.path} failed: {exc}{_truncation_note(self.path)}") from None
 
     def close(self) -> None:
-        """Close the connection (the last one to close merges the ``-wal`` file into the database)."""
+        """Close the connection (the last one to close merges the ``-wal`` file into the database).
+
+        A read-only KnowledgeBase that found no ``-wal``/``-shm`` files on opening
+        leaves none behind: it lets SQLite remove the ones its reading created
+        (they stay while another process has the database open).
+        """
         if self._conn is not None:
             self._conn.close()
             self._conn = None  # type: ignore[assignment]
+            if self._left_journal:
+                self._remove_journal_files()
+
+    def _remove_journal_files(self) -> None:
+        if not any(f.exists() for f in self._journal_files):
+            return
+        # The last read-write connection to close deletes both files, after merging the log into the
+        # database; this one writes nothing itself, so a log it finds empty leaves the database file
+        # untouched, and one that a writer filled meanwhile is merged as any later opening would.
+        try:
+            conn = sqlite3.connect(self.path, timeout=0, isolation_level=None)
+        except sqlite3.Error:
+            return
+        try:
+            conn.execute("SELECT 1 FROM sqlite_master LIMIT 1").fetchall()
+        except sqlite3.Error:
+            pass
+        finally:
+            conn.close()
 
     def __enter__(self) -> "KnowledgeBase":
         return self
@@ -512,13 +614,19 @@ class KnowledgeBase:
 
     # -- reading ---------------------------------------------------------------------------
 
+    def _state_value(self, key: Any, value: Any) -> Any:
+        return _json_text(value, f"{self.path}: state entry {one_line(repr(key), 80)}")
+
     def get_state(self, key: str, default: Any = None) -> Any:
         rows = self._query("SELECT value FROM state WHERE key = ?", (key,))
-        return json.loads(rows[0][0]) if rows else default
+        return self._state_value(key, rows[0][0]) if rows else default
 
     def state(self) -> dict[str, Any]:
         """Every state entry, keys sorted."""
-        return {key: json.loads(value) for key, value in self._query("SELECT key, value FROM state ORDER BY key")}
+        out = {}
+        for key, value in self._query("SELECT key, value FROM state ORDER BY key"):
+            out[_text(key, f"{self.path}: a state key")] = self._state_value(key, value)
+        return out
 
     def _where(self, task: str | None, source: str | None) -> tuple[str, tuple]:
         if source is not None and source not in SOURCES:
@@ -533,30 +641,39 @@ class KnowledgeBase:
         return (" WHERE " + " AND ".join(clauses)) if clauses else "", tuple(params)
 
     def _movement_from_row(self, row: tuple, with_trajectory: bool) -> Movement:
+        # The one place a stored movement is read back: every column is checked here, so a hand-made or
+        # damaged row is refused with the column it is in rather than failing later in numpy or json.
         movement_id, task, source, query, parameters, layout, reward, measurements, seed, extra, created = row
+        what = f"movement {movement_id} in {self.path}"
         trajectory: dict[str, np.ndarray] = {}
         if with_trajectory:
             for name, blob in self._query(
                 "SELECT name, array FROM trajectories WHERE movement_id = ? ORDER BY position", (movement_id,)
             ):
-                trajectory[name] = array_from_bytes(blob, f"trajectory {name!r} of movement {movement_id}")
+                name = _text(name, f"{what}: a trajectory name")
+                trajectory[name] = array_from_bytes(blob, f"{what}: trajectory array {name!r}")
+        created = _real_or_none(created, f"{what}: column created")
+        if created is None:
+            raise KnowledgeBaseError(f"{what}: column created is NULL; expected a unix time in seconds")
         try:
             return Movement(
-                task=task,
-                query=array_from_bytes(query, f"query of movement {movement_id}"),
-                parameters=array_from_bytes(parameters, f"parameters of movement {movement_id}"),
-                layout=json.loads(layout),
+                task=_text(task, f"{what}: column task"),
+                query=vector_from_bytes(query, f"{what}: column query"),
+                parameters=vector_from_bytes(parameters, f"{what}: column parameters"),
+                layout=_json_text(layout, f"{what}: column layout", dict),
                 trajectory=trajectory,
-                source=source,
-                reward=reward,
-                measurements=json.loads(measurements),
-                seed=None if seed is None else int(seed),
-                extra=json.loads(extra),
+                source=_text(source, f"{what}: column source"),
+                reward=_real_or_none(reward, f"{what}: column reward"),
+                measurements=_json_text(measurements, f"{what}: column measurements", dict),
+                seed=_seed_value(seed, f"{what}: column seed"),
+                extra=_json_text(extra, f"{what}: column extra", dict),
                 created=created,
                 id=movement_id,
             )
+        except KnowledgeBaseError:
+            raise
         except (ValueError, TypeError) as exc:
-            raise KnowledgeBaseError(f"movement {movement_id} in {self.path} is damaged: {exc}") from None
+            raise KnowledgeBaseError(f"{what} is damaged: {one_line(exc)}") from None
 
     def get(self, movement_id: int, *, with_trajectory: bool = True) -> Movement:
         """The movement with this id; KeyError when there is none."""
@@ -594,7 +711,8 @@ class KnowledgeBase:
         return int(self._query(f"SELECT COUNT(*) FROM movements{where}", params)[0][0])
 
     def tasks(self) -> list[str]:
-        return [row[0] for row in self._query("SELECT DISTINCT task FROM movements ORDER BY task")]
+        return [_text(row[0], f"{self.path}: column task of a movement")
+                for row in self._query("SELECT DISTINCT task FROM movements ORDER BY task")]
 
     def _stacked(self, columns: tuple[str, ...], task: str, source: str | None) -> tuple[np.ndarray, list[np.ndarray]]:
         # One SELECT for all columns: rows stay aligned even while another process appends.
@@ -609,7 +727,7 @@ class KnowledgeBase:
         ids = np.array([row[0] for row in rows], dtype=np.int64)
         stacked = []
         for j, column in enumerate(columns, start=1):
-            arrays = [array_from_bytes(row[j], f"{column} of movement {row[0]}") for row in rows]
+            arrays = [vector_from_bytes(row[j], f"movement {row[0]} in {self.path}: column {column}") for row in rows]
             if len({a.shape[0] for a in arrays}) > 1:
                 by_length: dict[int, list[int]] = {}
                 for i, a in zip(ids.tolist(), arrays):
@@ -666,22 +784,17 @@ class KnowledgeBase:
     def _summary(self) -> dict[str, Any]:
         tasks = {}
         for task in self.tasks():
-            by_source = dict(
-                self._query("SELECT source, COUNT(*) FROM movements WHERE task = ? GROUP BY source ORDER BY source", (task,))
-            )
+            # Through the checked reader, so a damaged row is reported as such, not as a numpy error.
+            movements = self.movements(task, with_trajectory=False)
             queries = self.queries(task)
-            n_parameters = [row[0] for row in self._query(
-                "SELECT DISTINCT n_parameters FROM movements WHERE task = ? ORDER BY n_parameters", (task,)
-            )]
-            rewards = np.array(
-                [row[0] for row in self._query(
-                    "SELECT reward FROM movements WHERE task = ? AND reward IS NOT NULL", (task,)
-                )],
-                dtype=float,
-            )
+            by_source: dict[str, int] = {}
+            for m in movements:
+                by_source[m.source] = by_source.get(m.source, 0) + 1
+            n_parameters = sorted({int(m.parameters.shape[0]) for m in movements})
+            rewards = np.array([m.reward for m in movements if m.reward is not None], dtype=float)
             tasks[task] = {
                 "movements": int(queries.shape[0]),
-                "by_source": by_source,
+                "by_source": dict(sorted(by_source.items())),
                 "query_dim": int(queries.shape[1]),
                 "query_min": queries.min(axis=0).tolist(),
                 "query_max": queries.max(axis=0).tolist(),
@@ -701,7 +814,7 @@ class KnowledgeBase:
             "path": str(self.path),
             "format": self.meta.get("format", FORMAT),
             "schema_version": self.schema_version,
-            "created": float(self.meta["created"]) if "created" in self.meta else None,
+            "created": _real_or_none(_float_text(self.meta.get("created")), f"{self.path}: meta entry 'created'"),
             "created_by": self.meta.get("created_by"),
             "movements": self.count(),
             "tasks": tasks,

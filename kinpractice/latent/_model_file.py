@@ -15,13 +15,40 @@ Layout of the archive:
 from __future__ import annotations
 
 import json
+import math
 import os
 import zipfile
 from typing import Any
 
 import numpy as np
 
+from kinpractice.userjson import one_line, parse_json
+
 _META_KEY = "__meta__"
+
+#: Kinds of metadata fields :func:`read_model_file` checks (``fields``), with what each expects.
+META_KINDS = {
+    "count": "a positive integer",
+    "counts": "a non-empty list of positive integers",
+    "seed": f"an integer in [0, {2**64 - 1}] (a torch / numpy seed)",
+    "nonnegative": "a finite number >= 0",
+}
+
+
+def _is_int(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _meta_field_ok(kind: str, value: Any) -> bool:
+    if kind == "count":
+        return _is_int(value) and value >= 1
+    if kind == "counts":
+        return isinstance(value, list) and bool(value) and all(_is_int(v) and v >= 1 for v in value)
+    if kind == "seed":
+        return _is_int(value) and 0 <= value <= 2**64 - 1
+    if kind == "nonnegative":
+        return (_is_int(value) or isinstance(value, float)) and math.isfinite(value) and value >= 0
+    raise ValueError(f"unknown metadata kind {kind!r}; expected one of {', '.join(META_KINDS)}")
 
 
 def write_model_file(path: str | os.PathLike, meta: dict[str, Any], arrays: dict[str, np.ndarray]) -> None:
@@ -45,9 +72,15 @@ def write_model_file(path: str | os.PathLike, meta: dict[str, Any], arrays: dict
 
 
 def read_model_file(
-    path: str | os.PathLike, expected_format: str, supported_versions: tuple[int, ...]
+    path: str | os.PathLike, expected_format: str, supported_versions: tuple[int, ...],
+    fields: dict[str, str] | None = None,
 ) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
     """Read a file written by :func:`write_model_file`, checking its format name and version.
+
+    ``fields`` maps metadata entries that must be present to their kind (a key
+    of :data:`META_KINDS`: ``"count"``, ``"counts"``, ``"seed"``,
+    ``"nonnegative"``); each is checked here, so the model classes receive
+    values they can use as they are.
 
     Raises
     ------
@@ -74,10 +107,12 @@ def read_model_file(
             f"{_META_KEY!r} entry (found {sorted(arrays)[:8]})"
         )
     raw = arrays.pop(_META_KEY)
-    try:
-        meta = json.loads(str(raw[()]))
-    except (json.JSONDecodeError, TypeError, IndexError) as exc:
-        raise ValueError(f"{path!r}: metadata is not valid JSON: {exc}") from exc
+    if raw.shape != () or raw.dtype.kind != "U":
+        raise ValueError(
+            f"{path!r}: {_META_KEY!r} is an array of dtype {raw.dtype} and shape {raw.shape}; expected one "
+            "unicode string holding a JSON object"
+        )
+    meta = parse_json(str(raw[()]), f"{path!r}: metadata {_META_KEY!r}")
     if not isinstance(meta, dict):
         raise ValueError(f"{path!r}: metadata must be a JSON object, got {type(meta).__name__}")
     if meta.get("format") != expected_format:
@@ -89,6 +124,14 @@ def read_model_file(
             f"{path!r} is {expected_format} version {meta.get('version')!r}; this kinpractice reads "
             f"versions {list(supported_versions)}"
         )
+    for name, kind in (fields or {}).items():
+        if name not in meta:
+            raise ValueError(f"{path!r}: metadata lacks the field {name!r} ({META_KINDS[kind]})")
+        if not _meta_field_ok(kind, meta[name]):
+            raise ValueError(
+                f"{path!r}: metadata field {name!r} is {one_line(json.dumps(meta[name]), 80)}; expected "
+                f"{META_KINDS[kind]}"
+            )
     return meta, arrays
 
 

@@ -317,7 +317,9 @@ class Autoencoder(LatentCodec):
             Corrupt or foreign file, inconsistent contents, or input size mismatch.
         """
         path = os.fspath(path)
-        meta, arrays = read_model_file(path, FORMAT_NAME, (FORMAT_VERSION,))
+        meta, arrays = read_model_file(path, FORMAT_NAME, (FORMAT_VERSION,), fields={
+            "input_dim": "count", "latent_dim": "count", "hidden": "counts", "seed": "seed",
+            "std_floor": "nonnegative"})
         try:
             input_dim, latent_dim = int(meta["input_dim"]), int(meta["latent_dim"])
             hidden = tuple(int(h) for h in meta["hidden"])

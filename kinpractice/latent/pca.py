@@ -110,7 +110,8 @@ class PCABaseline(LatentCodec):
     def load(cls, path: str | os.PathLike, expected_input_dim: int | None = None) -> "PCABaseline":
         """Read a file written by :meth:`save`; refuse a different input size if ``expected_input_dim`` is given."""
         path = os.fspath(path)
-        meta, arrays = read_model_file(path, FORMAT_NAME, (FORMAT_VERSION,))
+        meta, arrays = read_model_file(path, FORMAT_NAME, (FORMAT_VERSION,), fields={
+            "input_dim": "count", "latent_dim": "count", "std_floor": "nonnegative"})
         try:
             D, L, floor = int(meta["input_dim"]), int(meta["latent_dim"]), float(meta["std_floor"])
         except (KeyError, TypeError, ValueError) as exc:

@@ -136,24 +136,40 @@ def load_queries_file(path, query_space: QuerySpace, check=None) -> np.ndarray:
         It is not JSON, not a non-empty list of m-number lists, or a query is
         outside the task's query space (the message names the first bad one).
     """
+    from kinpractice.userjson import read_json_file
+
     p = Path(path)
-    if not p.is_file():
-        raise FileNotFoundError(f"queries file {p} does not exist")
-    try:
-        data = json.loads(p.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise ValueError(f"queries file {p} is not valid JSON ({exc})") from None
+    data = read_json_file(p, "queries file")
     m = query_space.dim
     names = ", ".join(query_space.names)
     if not isinstance(data, list) or not data:
-        raise ValueError(f"queries file {p} must hold a non-empty JSON list of [{names}] lists")
+        raise ValueError(f"queries file {p} must hold a non-empty JSON list of [{names}] lists, "
+                         f"got {_json_kind(data)}")
     out = []
     for i, row in enumerate(data):
         if (not isinstance(row, list) or len(row) != m
                 or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in row)):
-            raise ValueError(f"queries file {p}: entry {i} is {json.dumps(row)}; expected a list of {m} numbers [{names}]")
+            raise ValueError(f"queries file {p}: entry {i} is {_json_kind(row)}; expected a list of {m} numbers "
+                             f"[{names}]")
         try:
-            out.append((check or query_space.validate)(row))
+            values = [float(v) for v in row]
+        except OverflowError:
+            raise ValueError(f"queries file {p}: entry {i} holds an integer too large for a float; expected "
+                             f"{m} numbers [{names}] in the task's units") from None
+        try:
+            out.append((check or query_space.validate)(values))
         except ValueError as exc:
             raise ValueError(f"queries file {p}: entry {i}: {exc}") from None
     return np.array(out)
+
+
+def _json_kind(value) -> str:
+    """A short description of a JSON value for messages: the value itself when short, else its type and size."""
+    text = json.dumps(value)
+    if len(text) <= 80:
+        return text
+    if isinstance(value, list):
+        return f"a list of {len(value)} items"
+    if isinstance(value, dict):
+        return f"an object with {len(value)} keys"
+    return f"a {type(value).__name__} ({text[:60]}...)"
