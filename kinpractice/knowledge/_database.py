@@ -382,7 +382,9 @@ class KnowledgeBase:
                 f"database: it has no 'meta' table (its tables: {listed}; expected meta, movements, "
                 "trajectories, state)"
             )
-        meta = dict(self._conn.execute("SELECT key, value FROM meta").fetchall())
+        meta = {}
+        for key, value in self._conn.execute("SELECT key, value FROM meta").fetchall():
+            meta[_text(key, f"{self.path}: a meta key")] = _text(value, f"{self.path}: meta entry {key!r}")
         if meta.get("format") != FORMAT:
             raise KnowledgeBaseError(
                 f"{self.path} is an SQLite database of another application: its meta table says "
@@ -416,6 +418,8 @@ class KnowledgeBase:
                     f"{self.path} is a damaged knowledge database: table {table!r} lacks the columns "
                     f"{', '.join(sorted(missing))}"
                 )
+        if "created" in meta:
+            _real_or_none(_float_text(meta["created"]), f"{self.path}: meta entry 'created'")
         self.meta = meta
         if verify:
             problems = [one_line(row[0]) for row in self._conn.execute("PRAGMA quick_check(100)")]

@@ -44,10 +44,15 @@ BLAS thread count would differ between backends.)
 from __future__ import annotations
 
 import copy
+import ctypes
 import logging
 import multiprocessing
 import os
+import signal
 import socket
+import sys
+import threading
+import time
 from concurrent.futures import ProcessPoolExecutor
 from typing import Any, Sequence
 
@@ -95,6 +100,64 @@ def _check_jobs(jobs: Sequence[tuple[Any, Any, int]]) -> list[tuple[Any, np.ndar
 
 def _execute_job(task, movement, query, seed):
     return task.execute(movement, query, seed=seed)
+
+
+#: Seconds between two looks of a worker's watcher thread at its parent.
+PARENT_POLL_S = 0.25
+_PR_SET_PDEATHSIG = 1  # from <linux/prctl.h>
+
+
+def _exit_if_orphaned(parent_pid: int) -> None:
+    if os.getppid() != parent_pid:
+        os._exit(1)
+
+
+_WATCHED_PARENT: list[int] = []
+
+
+def _start_parent_watch(parent_pid: int) -> None:
+    def watch() -> None:
+        while True:
+            time.sleep(PARENT_POLL_S)
+            _exit_if_orphaned(parent_pid)
+
+    threading.Thread(target=watch, name="kinpractice-parent-watch", daemon=True).start()
+
+
+def _ray_execute_job(task, movement, query, seed):
+    # A Ray worker is a child of its node's raylet; with a local instance the raylet dies with the
+    # driver, and its workers would go on with their rollouts for tens of seconds. The first rollout
+    # in a worker starts a thread that ends the worker when its raylet is gone.
+    if not _WATCHED_PARENT:
+        _WATCHED_PARENT.append(os.getppid())
+        if _WATCHED_PARENT[0] != 1:
+            _start_parent_watch(_WATCHED_PARENT[0])
+    return task.execute(movement, query, seed=seed)
+
+
+def _watch_parent(parent_pid: int) -> None:
+    """Initializer of pool workers: end this worker when the process that started it dies.
+
+    A SIGKILLed parent cannot shut its pool down, and its workers would go on
+    running the batch's rollouts. On Linux the kernel signals the worker when
+    its parent goes (``prctl(PR_SET_PDEATHSIG)``); it sends the signal when the
+    parent *thread* that spawned the worker ends, too, so the handler checks
+    that the worker was really orphaned (re-parented) before it exits.
+    Everywhere, a daemon thread also polls ``os.getppid()`` every
+    :data:`PARENT_POLL_S` seconds. Ctrl-C is left to the parent, which ends
+    the pool: workers ignore SIGINT, so they print no KeyboardInterrupt of
+    their own.
+    """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if sys.platform.startswith("linux"):
+        try:
+            libc = ctypes.CDLL(None, use_errno=True)
+            signal.signal(signal.SIGUSR1, lambda signum, frame: _exit_if_orphaned(parent_pid))
+            libc.prctl(_PR_SET_PDEATHSIG, int(signal.SIGUSR1), 0, 0, 0)
+        except (OSError, AttributeError, ValueError):  # no libc prctl: the watcher thread alone does it
+            pass
+    _exit_if_orphaned(parent_pid)  # the parent may have died before prctl took effect
+    _start_parent_watch(parent_pid)
 
 
 class SerialBackend:
@@ -147,7 +210,8 @@ class ProcessPoolBackend:
     def _executor(self) -> ProcessPoolExecutor:
         if self._pool is None:
             self._pool = ProcessPoolExecutor(
-                max_workers=self.max_workers, mp_context=multiprocessing.get_context(self.context)
+                max_workers=self.max_workers, mp_context=multiprocessing.get_context(self.context),
+                initializer=_watch_parent, initargs=(os.getpid(),),
             )
         return self._pool
 
@@ -160,18 +224,34 @@ class ProcessPoolBackend:
         futures = [pool.submit(_execute_job, task, *job) for job in checked]
         return [f.result() for f in futures]
 
-    def close(self) -> None:
-        """Shut the worker processes down."""
-        if self._pool is not None:
-            self._pool.shutdown(wait=True, cancel_futures=True)
-            self._pool = None
+    def close(self, terminate: bool | None = None) -> None:
+        """Shut the worker processes down.
+
+        ``terminate=True`` kills rollouts still running instead of waiting for
+        them; None (the default) does so when an exception, e.g. Ctrl-C's
+        KeyboardInterrupt, is propagating through the caller, so an interrupted
+        run ends at once rather than after its batch.
+        """
+        if self._pool is None:
+            return
+        if terminate is None:
+            terminate = sys.exc_info()[0] is not None
+        pool, self._pool = self._pool, None
+        if terminate:
+            # ProcessPoolExecutor has no public way to stop running work (before Python 3.14).
+            for process in list(getattr(pool, "_processes", {}).values()):
+                process.terminate()
+        pool.shutdown(wait=True, cancel_futures=True)
 
     def __enter__(self):
         return self
 
-    def __exit__(self, *exc) -> None:
-        self.close()
+    def __exit__(self, exc_type, *exc) -> None:
+        self.close(terminate=exc_type is not None)
 
+
+#: How often Ray runs a rollout again when its worker process or node dies.
+RAY_MAX_RETRIES = 3
 
 # The Ray session that RayBackends started in this process (its key, see
 # _session_key) and how many RayBackends use it: the last one to close shuts it
@@ -284,7 +364,9 @@ class RayBackend:
         if self._key == _RAY_STARTED["key"]:
             _RAY_STARTED["users"] += 1
             self._counted = True
-        self._remote = ray.remote(_execute_job)
+        # A rollout whose worker or node dies is run again elsewhere (rollouts are deterministic in
+        # their job, so a retry gives the same outcome); an exception raised by the task is not retried.
+        self._remote = ray.remote(max_retries=RAY_MAX_RETRIES, retry_exceptions=False)(_ray_execute_job)
         return self._remote
 
     def map_execute(self, task, jobs):

@@ -409,10 +409,14 @@ class PouringTask:
         and at the end of the movement, so it is detected at most 50 ms
         after it happens (see :class:`_RolloutMonitor`).
         """
+        import pybullet
+
         q = self.check_query(query)
         try:
             return self._execute(movement, q, seed)
-        except Exception as exc:  # any pybullet or numeric breakage is a failed rollout, not a crash
+        # What a wild movement can make the simulation or the numerics raise is a failed rollout;
+        # anything else (TypeError, AttributeError...) is a bug and propagates.
+        except (pybullet.error, ValueError, FloatingPointError, np.linalg.LinAlgError) as exc:
             return Outcome(0.0, {}, {}, f"rollout broke: {type(exc).__name__}: {exc}")
 
     def _execute(self, movement, q: np.ndarray, seed: int) -> Outcome:

@@ -161,5 +161,5 @@ def close_client() -> None:
     if c is not None:
         try:
             c._pb.disconnect(physicsClientId=c.client_id)
-        except Exception:  # already gone
+        except c._pb.error:  # already gone
             pass
