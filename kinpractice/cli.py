@@ -2,7 +2,7 @@
 
 Subcommands live in :mod:`kinpractice.commands`; every module there defines
 ``register(subparsers)`` and sets ``func`` on its parser(s). A user mistake
-(``ValueError``, ``FileNotFoundError``, ``UserError``) is printed as one line
+(``ValueError``, ``FileNotFoundError``, ``UserError``, no display for the GUI) is printed as one line
 on stderr with exit status 2, never as a traceback.
 """
 
@@ -14,6 +14,7 @@ import pkgutil
 import sys
 
 from kinpractice import __version__
+from kinpractice.sim.world import GuiUnavailableError
 
 
 class UserError(Exception):
@@ -45,7 +46,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     try:
         result = args.func(args)
-    except (UserError, ValueError, FileNotFoundError, IsADirectoryError, PermissionError) as exc:
+    except (UserError, ValueError, FileNotFoundError, IsADirectoryError, PermissionError, GuiUnavailableError) as exc:
         print(f"kinpractice {args.command}: error: {exc}", file=sys.stderr)
         return 2
     except BrokenPipeError:

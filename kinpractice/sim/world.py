@@ -7,10 +7,27 @@ one process, so every parameter that matters is set explicitly in every new
 client. Episodes are reset by building a new world (``restoreState`` is not
 deterministic with many bodies); building the arm costs about 50 ms
 (``benchmarks/bench_sim.py``).
+
+The GUI: pybullet allows one GUI client per process, and a GUI connection that
+is closed cannot be reopened reliably, so every ``World(gui=True)`` of a process
+shares one GUI connection (:func:`gui_client`), opened at the first and kept
+until :func:`close_gui` (or the process ends): closing a GUI world empties the
+simulation and leaves the window open for the next one. One GUI world is open at
+a time. ``World(gui=None)`` follows the process default set by
+:func:`set_default_gui` (the command line's ``--gui``), so code that builds its
+worlds without a ``gui`` argument can be watched without changing it. Without a
+display (``DISPLAY`` unset or the X server unreachable) the GUI raises
+:class:`GuiUnavailableError` instead of letting pybullet end the process.
 """
 
 from __future__ import annotations
 
+import ctypes
+import ctypes.util
+import logging
+import os
+import sys
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -18,6 +35,136 @@ import numpy as np
 
 from kinpractice.primitives.quaternion import xyzw_from_wxyz
 from kinpractice.sim._silence import c_stdout_silenced, import_pybullet
+
+logger = logging.getLogger(__name__)
+
+
+class GuiUnavailableError(RuntimeError):
+    """The pybullet GUI cannot open here (no display); the message says why."""
+
+
+def display_problem() -> str | None:
+    """Why the pybullet GUI cannot open on this machine, or None if it can.
+
+    pybullet's GUI exits the whole process when it cannot reach an X server,
+    so on Linux the display is opened (and closed) with Xlib first.
+    """
+    if not sys.platform.startswith("linux"):
+        return None
+    display = os.environ.get("DISPLAY", "")
+    if not display:
+        return "no display: DISPLAY is not set (the pybullet GUI needs an X display; try xvfb-run)"
+    name = ctypes.util.find_library("X11")
+    if name is None:
+        return "no display: libX11 is not installed (the pybullet GUI needs it)"
+    try:
+        xlib = ctypes.CDLL(name)
+    except OSError as exc:
+        return f"no display: cannot load libX11 ({exc})"
+    xlib.XOpenDisplay.restype = ctypes.c_void_p
+    xlib.XOpenDisplay.argtypes = [ctypes.c_char_p]
+    xlib.XCloseDisplay.argtypes = [ctypes.c_void_p]
+    handle = xlib.XOpenDisplay(display.encode())
+    if not handle:
+        return f"no display: cannot open the X display DISPLAY={display!r}"
+    xlib.XCloseDisplay(handle)
+    return None
+
+
+@dataclass
+class _GuiState:
+    client: object = None
+    in_use: bool = False
+    default: bool = False
+    realtime: bool = False
+    width_px: int = 1024
+    height_px: int = 768
+
+
+_GUI = _GuiState()
+
+
+def set_default_gui(gui: bool, realtime: bool = False, width_px: int | None = None,
+                    height_px: int | None = None) -> None:
+    """Make ``World(gui=None)`` open in the GUI (or DIRECT) from now on, in this process.
+
+    Parameters
+    ----------
+    gui : bool
+    realtime : bool
+        GUI worlds sleep in :meth:`World.step` so that simulated time does not run
+        ahead of the wall clock (watching a run at its real speed).
+    width_px, height_px : int, optional
+        Window size of the GUI when it is first opened, pixels.
+    """
+    if gui:
+        problem = display_problem()
+        if problem is not None:
+            raise GuiUnavailableError(problem)
+    _GUI.default = bool(gui)
+    _GUI.realtime = bool(realtime)
+    if width_px is not None:
+        _GUI.width_px = int(width_px)
+    if height_px is not None:
+        _GUI.height_px = int(height_px)
+
+
+def default_gui() -> bool:
+    """Whether ``World(gui=None)`` opens in the GUI (:func:`set_default_gui`)."""
+    return _GUI.default
+
+
+def gui_client(width_px: int | None = None, height_px: int | None = None):
+    """The process's one GUI client (a ``BulletClient``), connected at the first call.
+
+    Raises
+    ------
+    GuiUnavailableError
+        No display, or pybullet could not connect.
+    """
+    if _GUI.client is not None:
+        return _GUI.client
+    problem = display_problem()
+    if problem is not None:
+        raise GuiUnavailableError(problem)
+    pybullet = import_pybullet()
+    from pybullet_utils import bullet_client
+
+    w = int(width_px or _GUI.width_px)
+    h = int(height_px or _GUI.height_px)
+    if not (64 <= w <= 8192 and 64 <= h <= 8192):
+        raise ValueError(f"GUI window size must be 64..8192 pixels a side, got {w}x{h}")
+    with c_stdout_silenced():
+        try:
+            client = bullet_client.BulletClient(connection_mode=pybullet.GUI, options=f"--width={w} --height={h}")
+        except pybullet.error as exc:
+            raise GuiUnavailableError(f"the pybullet GUI did not open: {exc}") from None
+    if client._client < 0:
+        raise GuiUnavailableError("the pybullet GUI did not open (pybullet.connect returned -1)")
+    # The window's own panels and key bindings would cover the scene and take the
+    # keys a session reads (w, s, g... toggle wireframe, shadows, the grid).
+    client.configureDebugVisualizer(client.COV_ENABLE_GUI, 0)
+    client.configureDebugVisualizer(client.COV_ENABLE_KEYBOARD_SHORTCUTS, 0)
+    _GUI.client = client
+    _GUI.width_px, _GUI.height_px = w, h
+    logger.info("opened the pybullet GUI (%dx%d)", w, h)
+    return client
+
+
+def gui_open() -> bool:
+    """Whether this process holds a GUI connection."""
+    return _GUI.client is not None
+
+
+def close_gui() -> None:
+    """Disconnect the process's GUI client (idempotent); the next GUI world opens a new window."""
+    client, _GUI.client, _GUI.in_use = _GUI.client, None, False
+    if client is not None:
+        try:
+            client.disconnect()
+        except Exception:  # the window was closed by the user
+            pass
+        client._client = -1
 
 
 @dataclass(frozen=True)
@@ -81,8 +228,10 @@ class World:
 
     Parameters
     ----------
-    gui : bool
-        Open the pybullet GUI instead of DIRECT (headless) mode.
+    gui : bool or None
+        Build the world in the process's GUI connection (:func:`gui_client`)
+        instead of a DIRECT (headless) client; None: the process default
+        (:func:`set_default_gui`, DIRECT unless set).
     settings : PhysicsSettings, optional
         Engine parameters; defaults as in :class:`PhysicsSettings`.
     ground : bool
@@ -97,15 +246,29 @@ class World:
         The raw physicsClientId, for code that calls ``pybullet.*`` directly.
     ground_id : int or None
         Body id of the ground plane.
+    gui : bool
+        Whether this world is shown in the GUI.
     """
 
-    def __init__(self, gui: bool = False, settings: PhysicsSettings | None = None, ground: bool = True):
+    def __init__(self, gui: bool | None = None, settings: PhysicsSettings | None = None, ground: bool = True):
         pybullet = import_pybullet()
-        with c_stdout_silenced():
-            from pybullet_utils import bullet_client
+        self.gui = _GUI.default if gui is None else bool(gui)
+        if self.gui:
+            if _GUI.in_use:
+                raise ValueError("another World holds the GUI; close it first (pybullet has one GUI per process)")
+            self.client = gui_client()
+            _GUI.in_use = True
+            # Drawing every body as it is created makes building a scene in the GUI
+            # several times slower; rendering resumes at the first step.
+            self.client.configureDebugVisualizer(self.client.COV_ENABLE_RENDERING, 0)
+        else:
+            with c_stdout_silenced():
+                from pybullet_utils import bullet_client
 
-            mode = pybullet.GUI if gui else pybullet.DIRECT
-            self.client = bullet_client.BulletClient(connection_mode=mode)
+                self.client = bullet_client.BulletClient(connection_mode=pybullet.DIRECT)
+        self.realtime = self.gui and _GUI.realtime
+        self._rendering = not self.gui
+        self._wall_start: float | None = None
         self.settings = settings or PhysicsSettings()
         self.client_id: int = self.client._client
         self._pre_step: list[Callable[[], None]] = []
@@ -161,6 +324,9 @@ class World:
         """Advance ``n`` fixed steps, running the pre/post-step hooks around each."""
         if self._closed:
             raise ValueError("this World is closed; build a new World for a new episode")
+        if not self._rendering:
+            self.client.configureDebugVisualizer(self.client.COV_ENABLE_RENDERING, 1)
+            self._rendering = True
         for _ in range(int(n)):
             for fn in tuple(self._pre_step):
                 fn()
@@ -168,6 +334,20 @@ class World:
             self.step_count += 1
             for fn in tuple(self._post_step):
                 fn()
+            if self.realtime:
+                self._pace()
+
+    def _pace(self) -> None:
+        """Sleep until the wall clock has caught up with simulated time (real-time watching)."""
+        now = time.perf_counter()
+        if self._wall_start is None:
+            self._wall_start = now - self.time_s
+        ahead = self._wall_start + self.time_s - now
+        if ahead > 0:
+            time.sleep(ahead)
+        elif ahead < -0.25:
+            # Slower than real time: do not try to catch up later in a burst.
+            self._wall_start = now - self.time_s
 
     def add_box(
         self,
@@ -191,8 +371,17 @@ class World:
         )
 
     def close(self) -> None:
-        """Disconnect the client (idempotent)."""
-        if not self._closed:
+        """Disconnect the client (idempotent); a GUI world empties the shared GUI client instead."""
+        if not self._closed and self.gui:
+            self._closed = True
+            # The GUI connection stays open for the next GUI world (module docstring).
+            try:
+                self.client.removeAllUserDebugItems()
+                self.client.resetSimulation()
+            except Exception:  # the window was closed by the user
+                close_gui()
+            _GUI.in_use = False
+        elif not self._closed:
             self._closed = True
             try:
                 self.client.disconnect()

@@ -142,10 +142,13 @@ class PouringScene:
         0.26 ms of CPU to create instead of 0.02 ms and the scene 55 ms to
         build instead of 40 ms (measured); camera images of such a scene are
         black. The physics does not depend on it (same bits, tested).
+    gui : bool or None
+        Build the scene in the pybullet GUI (``World(gui=...)``; None: the
+        process default, :func:`kinpractice.sim.world.set_default_gui`).
     """
 
     def __init__(self, config: PouringConfig, glass_xy_m, volume_l: float, seed: int = 0,
-                 renderable: bool = True):
+                 renderable: bool = True, gui: bool | None = None):
         from kinpractice.sim import Arm, PhysicsSettings, World
         from kinpractice.sim.ft_sensor import WristFTSensor
         from kinpractice.primitives.quaternion import quaternion_from_matrix
@@ -159,8 +162,10 @@ class PouringScene:
         self.volume_l = float(volume_l)
         self.bottle_shape = BottleShape()
         self.glass_shape = GlassShape()
-        self.world = World(settings=PhysicsSettings(timestep_s=config.timestep_s,
+        self.world = World(gui=gui, settings=PhysicsSettings(timestep_s=config.timestep_s,
                                                     solver_iterations=config.solver_iterations), ground=False)
+        # A scene shown in the GUI is always drawn, liquid included.
+        renderable = renderable or self.world.gui
         try:
             cid = self.world.client_id
             if not renderable:
