@@ -78,8 +78,10 @@ class PouringTeachingScene:
         poured_l = liquid_left_from_forces_l(self.force_before_n, force_after)
         spill_l = poured_l - glass_l
         reward = 0.0 if broken else reward_eq7(glass_l, spill_l)
+        truth = scene.truth_l()
         self.live = {"live_reward": reward, "live_glass_l": glass_l, "live_poured_l": poured_l,
-                     "live_spill_l": spill_l}
+                     "live_spill_l": spill_l, "live_glass_l_true": truth["glass_l"],
+                     "live_poured_l_true": truth["initial_l"] - truth["bottle_l"]}
         recording.info.update(self.live)
         if broken:
             recording.info["broken"] = broken

@@ -1,0 +1,154 @@
+"""``kinpractice teach pouring`` in a real pybullet GUI under Xvfb, driven by xdotool.
+
+The test starts its own X server (``Xvfb``), runs the command in a
+subprocess, waits for the session's status lines on its stdout, presses the
+keys with ``xdotool``, drags the mouse over the arm (its pixel computed from
+the teaching view, :meth:`GuiView.pixel`) and reads the saved demonstration
+back from the database.
+"""
+
+from __future__ import annotations
+
+import os
+import queue
+import shutil
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+QUERY = (0.5, 0.15, 0.5)
+WIDTH, HEIGHT = 800, 600
+
+
+def _require(tool: str, package: str) -> None:
+    if shutil.which(tool) is None:
+        pytest.skip(f"{package} not installed (apt-get install {package}); the GUI test needs it")
+
+
+def _free_display() -> int:
+    for n in range(90, 200):
+        if not os.path.exists(f"/tmp/.X11-unix/X{n}") and not os.path.exists(f"/tmp/.X{n}-lock"):
+            return n
+    pytest.skip("no free X display number in :90..:199")
+
+
+@pytest.fixture()
+def xvfb():
+    _require("Xvfb", "xvfb")
+    _require("xdotool", "xdotool")
+    n = _free_display()
+    proc = subprocess.Popen(["Xvfb", f":{n}", "-screen", "0", "1024x768x24", "-nolisten", "tcp"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 10
+    while not os.path.exists(f"/tmp/.X11-unix/X{n}"):
+        if proc.poll() is not None or time.monotonic() > deadline:
+            proc.kill()
+            pytest.skip(f"Xvfb :{n} did not start")
+        time.sleep(0.05)
+    try:
+        yield f":{n}"
+    finally:
+        proc.terminate()
+        proc.wait(10)
+
+
+class _Lines:
+    """The subprocess's stdout, line by line, waited on with a timeout."""
+
+    def __init__(self, stream):
+        self.q: queue.Queue = queue.Queue()
+        self.seen: list[str] = []
+        threading.Thread(target=self._read, args=(stream,), daemon=True).start()
+
+    def _read(self, stream) -> None:
+        for line in stream:
+            self.q.put(line.rstrip("\n"))
+        self.q.put(None)
+
+    def wait_for(self, text: str, timeout_s: float) -> str:
+        deadline = time.monotonic() + timeout_s
+        while True:
+            try:
+                line = self.q.get(timeout=max(0.01, deadline - time.monotonic()))
+            except queue.Empty:
+                raise AssertionError(f"no line with {text!r} within {timeout_s} s; saw {self.seen}") from None
+            if line is None:
+                raise AssertionError(f"the command ended before printing {text!r}; saw {self.seen}")
+            self.seen.append(line)
+            if text in line:
+                return line
+
+
+def test_teach_pouring_in_the_gui_by_mouse(xvfb, tmp_path):
+    from kinpractice.knowledge import KnowledgeBase
+    from kinpractice.tasks.pouring.by_hand import flange_pixel, pouring_view
+    from kinpractice.tasks.pouring.task import PouringTask
+
+    t_start = time.monotonic()
+    env = {**os.environ, "DISPLAY": xvfb}
+    db = tmp_path / "taught.db"
+    cmd = [sys.executable, "-m", "kinpractice.cli", "teach", "pouring", "--query", ",".join(map(str, QUERY)),
+           "--out", str(db), "--width", str(WIDTH), "--height", str(HEIGHT)]
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
+                            cwd=Path(__file__).resolve().parents[1])
+
+    def xdo(*args) -> str:
+        return subprocess.run(["xdotool", *map(str, args)], env=env, check=True, capture_output=True,
+                              text=True, timeout=20).stdout
+
+    try:
+        lines = _Lines(proc.stdout)
+        lines.wait_for("ready:", 120)
+        window = xdo("search", "--name", "Bullet").split()[0]
+        task = PouringTask()
+        u, v = flange_pixel(task, QUERY, WIDTH, HEIGHT)
+        xdo("mousemove", "--window", window, int(u), int(v))
+        xdo("key", "r")
+        lines.wait_for("recording", 30)
+        # Drag to the left of the screen by 120 px in 12 moves; the session runs slower than
+        # real time here, so each position is held long enough for the picking constraint to follow.
+        drag_px = np.array([-120.0, 0.0])
+        xdo("mousedown", "1")
+        for k in range(1, 13):
+            xdo("mousemove", "--window", window, int(u + drag_px[0] * k / 12), int(v + drag_px[1] * k / 12))
+            time.sleep(0.25)
+        time.sleep(1.0)
+        xdo("mouseup", "1")
+        xdo("key", "r")
+        lines.wait_for("S saves", 60)
+        xdo("key", "s")
+        lines.wait_for("saved as movement", 90)
+        xdo("key", "q")
+        lines.wait_for("demonstration(s) saved", 30)
+        assert proc.wait(30) == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    elapsed = time.monotonic() - t_start
+
+    with KnowledgeBase(db) as kb:
+        movements = kb.movements("pouring", "demonstration")
+    assert len(movements) == 1
+    m = movements[0]
+    np.testing.assert_allclose(m.query, QUERY, rtol=0, atol=1e-12)
+    t = np.asarray(m.trajectory["t"])
+    # 100 Hz: the recorder's samples are exactly 10 ms apart.
+    np.testing.assert_allclose(np.diff(t), 0.01, rtol=0, atol=1e-9)
+    assert m.extra["teacher"]["input"] == "mouse"
+    # The drag pulled the gripper 120 px to the left; the flange's pixel must follow mostly
+    # leftwards. The picked point is on the gripper's surface a few cm from the flange and
+    # the compliant wrist turns under the pull, so only direction and a third of the length
+    # are asserted: at least 40 px left, and at most half as much sideways (within 27 deg).
+    view = pouring_view(QUERY[:2])
+    p0 = np.array(view.pixel(m.trajectory["tool_pos"][0], WIDTH, HEIGHT))
+    p1 = np.array(view.pixel(m.trajectory["tool_pos"][-1], WIDTH, HEIGHT))
+    moved = p1 - p0
+    assert moved[0] < -40, f"the flange moved {moved} px on screen; the mouse dragged it {drag_px} px"
+    assert abs(moved[1]) < 0.5 * abs(moved[0]), f"the flange moved {moved} px; the drag was horizontal"
+    print(f"GUI teaching test: {elapsed:.1f} s wall; flange moved {moved.round(1)} px; {len(t)} samples")
