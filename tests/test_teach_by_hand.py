@@ -151,3 +151,40 @@ def test_teach_without_a_display_says_so_and_exits_2(monkeypatch, tmp_path, caps
     assert code == 2
     assert len(err) == 1 and "DISPLAY is not set" in err[0]
     assert not (tmp_path / "d.db").exists()
+
+
+def test_throwing_take_is_thrown_and_stored_like_the_recorded_demonstration(tmp_path):
+    from kinpractice.knowledge import KnowledgeBase
+    from kinpractice.primitives import CartesianDMP
+    from kinpractice.tasks.throwing import ThrowingTask
+    from kinpractice.tasks.throwing.by_hand import ThrowingTeachingScene
+
+    task = ThrowingTask()
+    query = np.array([0.6, 0.7])
+    # A quick pull of the wrist up and back: a flick the replay can throw within the joint limits.
+    flick = np.array([-0.10, 0.0, 0.18])
+    hand = ScriptedHand("arm_left_7_link", lambda t: flick * min(t / 0.35, 1.0) ** 2, grab_s=0.2, release_s=0.6,
+                        keys_at=[(0.1, "r"), (0.9, "r"), (1.0, "s"), (1.1, "q")],
+                        stiffness_n_m=2000.0, damping_ns_m=80.0, max_force_n=400.0)
+    with KnowledgeBase(tmp_path / "throw.db", create=True) as kb:
+        scenes = []
+
+        def make():
+            scenes.append(ThrowingTeachingScene(task, query, kb, seed=0, gui=False))
+            return scenes[-1]
+
+        result = teach_by_hand(make, hand)
+        (m,) = kb.movements("throwing", "demonstration")
+    outcome = scenes[0].outcome
+    assert not outcome.failed and len(result.saved) == 1
+    rec = result.takes[0]
+    np.testing.assert_allclose(np.diff(rec.t), 0.01, rtol=0, atol=1e-12)
+    # Stored as `record throwing` stores its demonstration: the CDMP's 164 parameters, the landing as query.
+    assert m.layout["kind"] == "cartesian_dmp" and m.parameters.shape == (164,)
+    landed = np.array([outcome.measurements["landing_x"], outcome.measurements["landing_y"]])
+    np.testing.assert_allclose(m.query, [np.hypot(*landed), np.arctan2(landed[1], landed[0])], rtol=0, atol=1e-12)
+    assert m.extra["basket_query"] == query.tolist()
+    # The stored vector throws the same throw again (the replay is deterministic for a seed).
+    again = task.execute(CartesianDMP.from_vector(m.parameters, m.layout["tau"]), query, seed=0)
+    assert again.measurements["landing_x"] == outcome.measurements["landing_x"]
+    assert m.reward == outcome.reward
