@@ -35,6 +35,11 @@ def build_parser() -> argparse.ArgumentParser:
             continue
         module = importlib.import_module(f"kinpractice.commands.{info.name}")
         module.register(subparsers)
+    from kinpractice.commands._gui import GUI_COMMANDS, add_gui_options
+
+    for name in GUI_COMMANDS:
+        if name in subparsers.choices:
+            add_gui_options(subparsers.choices[name])
     return parser
 
 
@@ -44,7 +49,11 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
+    from kinpractice.commands._gui import apply_gui_options
+    from kinpractice.sim.world import close_gui
+
     try:
+        apply_gui_options(args)
         result = args.func(args)
     except (UserError, ValueError, FileNotFoundError, IsADirectoryError, PermissionError, GuiUnavailableError) as exc:
         print(f"kinpractice {args.command}: error: {exc}", file=sys.stderr)
@@ -56,6 +65,8 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"kinpractice {args.command}: interrupted", file=sys.stderr)
         return 130
+    finally:
+        close_gui()
     return int(result or 0)
 
 

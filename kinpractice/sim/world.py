@@ -160,10 +160,12 @@ def close_gui() -> None:
     """Disconnect the process's GUI client (idempotent); the next GUI world opens a new window."""
     client, _GUI.client, _GUI.in_use = _GUI.client, None, False
     if client is not None:
-        try:
-            client.disconnect()
-        except Exception:  # the window was closed by the user
-            pass
+        # The GUI's threads report their shutdown on the C stdout.
+        with c_stdout_silenced():
+            try:
+                client.disconnect()
+            except Exception:  # the window was closed by the user
+                pass
         client._client = -1
 
 

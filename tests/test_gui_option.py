@@ -1,0 +1,112 @@
+"""``--gui`` / ``--realtime`` on the simulation commands: the plumbing headless, one real run under Xvfb."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from kinpractice.cli import build_parser, main
+from kinpractice.commands._gui import GUI_COMMANDS, apply_gui_options
+from kinpractice.sim import world as world_module
+
+
+@pytest.fixture()
+def restore_gui_default():
+    yield
+    world_module.set_default_gui(False)
+
+
+@pytest.mark.parametrize("argv", [
+    ["record", "pouring", "--out", "x.db"], ["record", "throwing", "--out", "x.db"],
+    ["render", "pouring", "--query", "0.5,0.15,0.6", "--out", "x.gif"], ["render", "throwing", "--out", "x.gif"],
+    ["evaluate", "pouring", "--db", "x.db"], ["practice", "pouring", "--db", "x.db", "--add", "1"],
+    ["reproduce", "pouring", "--out", "d"], ["reproduce", "throwing", "--out", "d"],
+])
+def test_every_simulation_command_takes_gui_and_realtime(argv):
+    assert argv[0] in GUI_COMMANDS
+    args = build_parser().parse_args(argv + ["--gui", "--realtime"])
+    assert args.gui and args.realtime
+    assert not build_parser().parse_args(argv).gui
+
+
+def test_gui_forces_the_serial_backend_and_the_world_default(monkeypatch, restore_gui_default):
+    monkeypatch.setattr(world_module, "display_problem", lambda: None)
+    args = build_parser().parse_args(["practice", "pouring", "--db", "x.db", "--add", "1", "--backend", "process",
+                                      "--workers", "2",
+                                      "--gui", "--realtime"])
+    apply_gui_options(args)
+    assert args.backend == "serial" and args.workers == 1
+    assert world_module.default_gui() and world_module._GUI.realtime
+
+
+def test_without_gui_worlds_stay_direct(restore_gui_default):
+    args = build_parser().parse_args(["practice", "pouring", "--db", "x.db", "--add", "1", "--backend", "process"])
+    apply_gui_options(args)
+    assert args.backend == "process" and not world_module.default_gui()
+    with world_module.World() as w:
+        assert not w.gui
+        assert w.client.getConnectionInfo()["connectionMethod"] == w.client.DIRECT
+
+
+def test_gui_without_a_display_is_one_line_and_exit_2(monkeypatch, capsys, tmp_path, restore_gui_default):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    code = main(["record", "throwing", "--out", str(tmp_path / "t.db"), "--gui"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and "DISPLAY is not set" in err[0]
+    assert not (tmp_path / "t.db").exists()
+    assert not world_module.default_gui()
+
+
+def test_realtime_needs_gui(capsys):
+    assert main(["render", "throwing", "--out", "x.gif", "--realtime"]) == 2
+    assert "needs --gui" in capsys.readouterr().err
+
+
+@pytest.fixture()
+def xvfb_display():
+    if shutil.which("Xvfb") is None:
+        pytest.skip("Xvfb not installed (apt-get install xvfb); the GUI run needs it")
+    n = next((n for n in range(90, 200) if not os.path.exists(f"/tmp/.X11-unix/X{n}")
+              and not os.path.exists(f"/tmp/.X{n}-lock")), None)
+    if n is None:
+        pytest.skip("no free X display number in :90..:199")
+    proc = subprocess.Popen(["Xvfb", f":{n}", "-screen", "0", "1024x768x24", "-nolisten", "tcp"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 10
+    while not os.path.exists(f"/tmp/.X11-unix/X{n}"):
+        if proc.poll() is not None or time.monotonic() > deadline:
+            proc.kill()
+            pytest.skip(f"Xvfb :{n} did not start")
+        time.sleep(0.05)
+    try:
+        yield f":{n}"
+    finally:
+        proc.terminate()
+        proc.wait(10)
+
+
+def test_record_throwing_with_gui_under_xvfb_gives_the_same_demonstration(xvfb_display, tmp_path):
+    """The teacher's guiding runs in the GUI client; the stored demonstration is bit for bit the DIRECT one."""
+    from kinpractice.knowledge import KnowledgeBase
+
+    env = {**os.environ, "DISPLAY": xvfb_display}
+    gui_db, direct_db = tmp_path / "gui.db", tmp_path / "direct.db"
+    t0 = time.monotonic()
+    run = subprocess.run([sys.executable, "-m", "kinpractice.cli", "record", "throwing", "--out", str(gui_db), "--gui"],
+                         env=env, capture_output=True, text=True, timeout=300, cwd=Path(__file__).resolve().parents[1])
+    gui_s = time.monotonic() - t0
+    assert run.returncode == 0, run.stderr[-2000:]
+    assert "recorded throwing demonstration" in run.stdout
+    assert main(["record", "throwing", "--out", str(direct_db)]) == 0
+    with KnowledgeBase(gui_db) as a, KnowledgeBase(direct_db) as b:
+        (ma,), (mb,) = a.movements("throwing"), b.movements("throwing")
+    np.testing.assert_array_equal(ma.parameters, mb.parameters)
+    np.testing.assert_array_equal(ma.query, mb.query)
+    print(f"record throwing --gui under Xvfb: {gui_s:.1f} s wall")
