@@ -50,8 +50,10 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 2
     from kinpractice.commands._gui import apply_gui_options
+    from kinpractice.progress import send_progress_to_stderr
     from kinpractice.sim.world import close_gui
 
+    send_progress_to_stderr()
     try:
         apply_gui_options(args)
         result = args.func(args)

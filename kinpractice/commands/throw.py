@@ -77,9 +77,9 @@ def _backend(args):
 def _progress(total: int, desc: str, quiet: bool):
     if quiet:
         return None, (lambda: None)
-    from tqdm import tqdm
+    from kinpractice.progress import Progress
 
-    bar = tqdm(total=total, desc=desc, unit="throw", dynamic_ncols=True)
+    bar = Progress(total=total, desc=desc, unit="throw")
     return bar, bar.close
 
 
@@ -262,13 +262,13 @@ def run_reproduce(args) -> int:
     def progress(stage, info):
         if args.quiet:
             return
-        from tqdm import tqdm
+        from kinpractice.progress import Progress
 
         if stage not in bar:
             for b in bar.values():
                 b.close()
             total = info.get("total") or info.get("n_iterations")
-            bar[stage] = tqdm(total=total, desc=stage, dynamic_ncols=True)
+            bar[stage] = Progress(total=total, desc=stage, unit="step")
         if stage == "learn" and info["iteration"] == 1:
             bar[stage].reset(total=info["n_iterations"])
             bar[stage].set_description(f"learn {info['space']}/{info['reward']}")

@@ -81,7 +81,9 @@ def practice(
     run : str
         Run name; the progress lives in the state table under ``"<run>:<task>"``.
     progress : bool, optional
-        Show the tqdm bar on stderr; None shows it when stderr is a terminal.
+        False: no progress report; otherwise a tqdm bar on stderr when it is a
+        terminal, one log line at the start and the end when it is not
+        (:class:`kinpractice.progress.Progress`).
     callback : callable, optional
         Called with every :class:`~kinpractice.learn.ExpansionProgress` after
         the bar is updated (the point is already committed: raising there,
@@ -91,9 +93,8 @@ def practice(
     -------
     ExpansionResult
     """
-    from tqdm import tqdm
-
     from kinpractice.learn import expand_database, make_backend
+    from kinpractice.progress import Progress
 
     if int(n_new) != n_new or n_new < 1:
         raise ValueError(f"the number of new movements must be a positive integer, got {n_new!r}")
@@ -116,9 +117,8 @@ def practice(
     if recorded is None:
         kb.set_state(key, options)
     runner = make_backend(backend, workers) if isinstance(backend, str) else backend
-    show = sys.stderr.isatty() if progress is None else bool(progress)
-    bar = tqdm(total=int(n_new), initial=min(done, int(n_new)), desc=f"practice {task.name}", unit="movement",
-               disable=not show, file=sys.stderr, dynamic_ncols=True)
+    bar = Progress(total=int(n_new), initial=min(done, int(n_new)), desc=f"practice {task.name}", unit="movement",
+                   enabled=progress is not False, file=sys.stderr)
     if history:
         bar.set_postfix_str(_postfix(int(state.get("total_executions", 0)), history[-1]["reward"],
                                      sum(e["accepted"] for e in history)))

@@ -559,11 +559,12 @@ def record_demonstrations(task: PouringTask, queries, kb, seed: int = 0, progres
 
     Returns a list of (movement id, query, Outcome of the replay).
     """
-    from tqdm import tqdm
+    from kinpractice.progress import Progress
 
     results = []
-    bar = tqdm(list(queries), desc="pouring demonstrations", unit="demo", disable=not progress)
-    for k, q in enumerate(bar):
+    queries = list(queries)
+    bar = Progress(len(queries), desc="pouring demonstrations", unit="demo", enabled=progress)
+    for k, q in enumerate(queries):
         recording = task.demonstrate(q, seed=seed + k)
         dmp = fit_demonstration(recording)
         outcome = task.execute(dmp, q, seed=seed + k)
@@ -576,6 +577,8 @@ def record_demonstrations(task: PouringTask, queries, kb, seed: int = 0, progres
         if log is not None:
             (bar.write if progress else log)(line)
         results.append((movement_id, q, outcome))
+        bar.update(1)
+    bar.close()
     return results
 
 
