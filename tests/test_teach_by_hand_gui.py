@@ -71,6 +71,8 @@ class _Lines:
         self.q.put(None)
 
     def wait_for(self, text: str, timeout_s: float) -> str:
+        self.times = getattr(self, "times", {})
+        start = time.monotonic()
         deadline = time.monotonic() + timeout_s
         while True:
             try:
@@ -81,6 +83,7 @@ class _Lines:
                 raise AssertionError(f"the command ended before printing {text!r}; saw {self.seen}")
             self.seen.append(line)
             if text in line:
+                self.times[text] = round(time.monotonic() - start, 1)
                 return line
 
 
@@ -151,4 +154,5 @@ def test_teach_pouring_in_the_gui_by_mouse(xvfb, tmp_path):
     moved = p1 - p0
     assert moved[0] < -40, f"the flange moved {moved} px on screen; the mouse dragged it {drag_px} px"
     assert abs(moved[1]) < 0.5 * abs(moved[0]), f"the flange moved {moved} px; the drag was horizontal"
-    print(f"GUI teaching test: {elapsed:.1f} s wall; flange moved {moved.round(1)} px; {len(t)} samples")
+    print(f"GUI teaching test: {elapsed:.1f} s wall (waits, s: {lines.times}); flange moved {moved.round(1)} px; "
+          f"{len(t)} samples")
