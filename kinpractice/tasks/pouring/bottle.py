@@ -145,6 +145,7 @@ def create_bottle(
     *,
     hollow: bool = False,
     wall_segments: int = 12,
+    urdf: bool | None = None,
 ) -> int:
     """Create the bottle as one rigid body; returns its pybullet body id.
 
@@ -165,9 +166,25 @@ def create_bottle(
         it). True: a real container made of boxes (walls, bottom, shoulders)
         with an open mouth, for the all-particle reference; its links are
         fixed to the base, and its centre of mass is at the bottle frame origin.
+    urdf : bool or None
+        Load the reduced bottle from ``kinpractice/robots/bottle.urdf`` (the
+        same body, tested) instead of building it; None: when ``shape`` is
+        the default one the file was written for. The hollow bottle is always
+        built here (its links on fixed joints have no counterpart in the file).
     """
     if liquid_mass_kg < 0:
         raise ValueError(f"liquid_mass_kg must be >= 0, got {liquid_mass_kg}")
+    if urdf is None:
+        urdf = not hollow and shape == BottleShape()
+    if urdf:
+        if hollow or shape != BottleShape():
+            raise ValueError("bottle.urdf holds the reduced bottle of the default BottleShape only")
+        from kinpractice.robots import load
+
+        total = shape.empty_mass_kg + liquid_mass_kg
+        body = load(client, "bottle", position_m, xyzw_from_wxyz(quat_wxyz).tolist(), compound=True)
+        set_bottle_mass(client, body, shape, total)
+        return body
     w = shape.wall_m
     shapes = []
     if hollow:

@@ -44,13 +44,25 @@ class GlassShape:
         return self.inner_radius_m + self.wall_m
 
 
-def create_glass(client: int, shape: GlassShape, bottom_xyz_m) -> int:
+def create_glass(client: int, shape: GlassShape, bottom_xyz_m, *, urdf: bool | None = None) -> int:
     """Glass as one compound rigid body standing with its outer bottom at ``bottom_xyz_m``.
 
     Body frame: origin at the outer bottom centre, +z up, which is also the
     centre of mass (pybullet reports base poses at the centre of mass); the
     inside floor is at z = bottom_m and the rim at z = bottom_m + height_m.
+    ``urdf``: load ``kinpractice/robots/glass.urdf`` instead (default
+    GlassShape only). Off by default: URDF states a wall box's rotation as a
+    yaw, and pybullet's reader makes and normalises a quaternion from it
+    that is 1-2 ulp off the one built here for 4 of the 15 boxes, which moves
+    a pour's readings (the demonstration's replay: max tracking error by
+    3e-7 rad, reward by 2e-15); the tasks' results are kept bit for bit.
     """
+    if urdf:
+        if shape != GlassShape():
+            raise ValueError("glass.urdf holds the default GlassShape only")
+        from kinpractice.robots import load
+
+        return load(client, "glass", bottom_xyz_m, maximal=True, compound=True)
     z1 = shape.bottom_m + shape.height_m
     shapes = [cylinder_shape(shape.outer_radius_m, 0.0, shape.bottom_m)]
     shapes += [box_shape(*b) for b in _ring_of_boxes(shape.inner_radius_m, shape.outer_radius_m, shape.bottom_m, z1, shape.wall_segments)]
@@ -99,12 +111,37 @@ class Scale:
         (a real scale's low-pass; contact forces of particles jitter per step).
     """
 
-    def __init__(self, client: int, top_of_table_xyz_m, shape: ScaleShape = ScaleShape(), filter_steps: int = 60):
+    def __init__(self, client: int, top_of_table_xyz_m, shape: ScaleShape = ScaleShape(), filter_steps: int = 60,
+                 *, urdf: bool | None = None):
         if filter_steps < 1:
             raise ValueError(f"filter_steps must be >= 1, got {filter_steps}")
         self.client = client
         self.shape = shape
         x, y, z = (float(v) for v in top_of_table_xyz_m)
+        # A 2 mm air gap between base and pan: only the constraint carries the pan.
+        self._pan_centre = [x, y, z + shape.base_height_m + 0.002 + 0.5 * shape.pan_height_m]
+        if urdf is None:
+            urdf = shape == ScaleShape()
+        if urdf:
+            # kinpractice/robots/scale_{base,pan}.urdf: the same bodies as below (tested).
+            if shape != ScaleShape():
+                raise ValueError("scale_base.urdf and scale_pan.urdf hold the default ScaleShape only")
+            from kinpractice.robots import load
+
+            self.base = load(client, "scale_base", [x, y, z + 0.5 * shape.base_height_m])
+            self.pan = load(client, "scale_pan", self._pan_centre)
+        else:
+            self._build_bodies(x, y, z)
+        self.constraint = p.createConstraint(
+            self.pan, -1, -1, -1, p.JOINT_FIXED, [0, 0, 0], [0, 0, 0], self._pan_centre, physicsClientId=client
+        )
+        p.changeConstraint(self.constraint, maxForce=5000.0, physicsClientId=client)
+        p.setCollisionFilterPair(self.pan, self.base, -1, -1, 0, physicsClientId=client)
+        self._samples: deque[float] = deque(maxlen=filter_steps)
+        self.tare_kg = 0.0
+
+    def _build_bodies(self, x: float, y: float, z: float) -> None:
+        client, shape = self.client, self.shape
         base_col = p.createCollisionShape(
             p.GEOM_BOX, halfExtents=[shape.base_half_m, shape.base_half_m, 0.5 * shape.base_height_m], physicsClientId=client
         )
@@ -122,17 +159,8 @@ class Scale:
             p.GEOM_CYLINDER, radius=shape.pan_radius_m, length=shape.pan_height_m, rgbaColor=[0.8, 0.8, 0.82, 1],
             physicsClientId=client,
         )
-        # A 2 mm air gap between base and pan: only the constraint carries the pan.
-        self._pan_centre = [x, y, z + shape.base_height_m + 0.002 + 0.5 * shape.pan_height_m]
         self.pan = p.createMultiBody(shape.pan_mass_kg, pan_col, pan_vis, self._pan_centre, physicsClientId=client)
-        self.constraint = p.createConstraint(
-            self.pan, -1, -1, -1, p.JOINT_FIXED, [0, 0, 0], [0, 0, 0], self._pan_centre, physicsClientId=client
-        )
-        p.changeConstraint(self.constraint, maxForce=5000.0, physicsClientId=client)
-        p.setCollisionFilterPair(self.pan, self.base, -1, -1, 0, physicsClientId=client)
         p.changeDynamics(self.pan, -1, lateralFriction=0.9, restitution=0.0, physicsClientId=client)
-        self._samples: deque[float] = deque(maxlen=filter_steps)
-        self.tare_kg = 0.0
 
     @property
     def top_z_m(self) -> float:

@@ -65,9 +65,25 @@ def configure_client(client: int, time_step_s: float = DEFAULT_TIME_STEP_S, solv
     ))
 
 
-def add_table(client: int, table_center_xy=(0.6, 0.0), table_half_xy=(0.5, 0.6), table_top_z_m: float = 0.75) -> int:
-    """A static table box standing on z = 0; returns its body id."""
+def add_table(client: int, table_center_xy=(0.6, 0.0), table_half_xy=(0.5, 0.6), table_top_z_m: float = 0.75,
+              *, urdf: bool | None = None) -> int:
+    """A static table box standing on z = 0; returns its body id.
+
+    ``urdf``: load ``kinpractice/robots/table.urdf`` (the same body, tested);
+    None: when the size is the pouring task's, which the file holds.
+    """
     half = [table_half_xy[0], table_half_xy[1], 0.5 * table_top_z_m]
+    from kinpractice.robots.generate import table_size
+
+    same_size = (tuple(float(v) for v in table_half_xy), float(table_top_z_m)) == table_size()
+    if urdf is None:
+        urdf = same_size
+    if urdf:
+        if not same_size:
+            raise ValueError(f"table.urdf holds the table of size {table_size()}, not {table_half_xy}, {table_top_z_m}")
+        from kinpractice.robots import load
+
+        return load(client, "table", [table_center_xy[0], table_center_xy[1], 0.5 * table_top_z_m])
     table = p.createMultiBody(
         0.0,
         p.createCollisionShape(p.GEOM_BOX, halfExtents=half, physicsClientId=client),

@@ -1,0 +1,41 @@
+<?xml version="1.0"?>
+<!-- The drinking glass on the scale: inner radius 0.035 m, inner height 0.12 m, wall 3 mm (15 boxes), bottom 6 mm, mass 0.2 kg. Inertia as pybullet derives it for the compound (its bounding box). Link frame at the outer bottom centre, +z up. Load with useMaximalCoordinates=True as the task does.
+     Written by kinpractice.robots.generate from the code's constants: do not edit by hand. -->
+<robot name="kinpractice_glass">
+  <link name="glass">
+    <inertial><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><mass value="0.2"/><inertia ixx="0.0003642759252633617" ixy="0.0" ixz="0.0" iyy="0.0003631868462053206" iyz="0.0" izz="0.00019826277146868225"/></inertial>
+    <contact><lateral_friction value="0.9"/><restitution value="0.0"/></contact>
+    <visual><origin xyz="0.0 0.0 0.003" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.038000000000000006" length="0.006"/></geometry><material name="glass_colour"><color rgba="0.75 0.85 0.95 0.45"/></material></visual>
+    <visual><origin xyz="0.036500000000000005 0.0 0.066" rpy="0.0 0.0 0.0"/><geometry><box size="0.0030000000000000027 0.016354298686921682 0.12"/></geometry><material name="glass_colour"><color rgba="0.75 0.85 0.95 0.45"/></material></visual>
+    <visual><origin xyz="0.033344409203954935 0.014845887472266707 0.066" rpy="0.0 0.0 0.41887902047863906"/><geometry><box size="0.0030000000000000027 0.016354298686921682 0.12"/></geometry><material name="glass_colour"><color rgba="0.75 0.85 0.95 0.45"/></material></visual>
+    <visual><origin xyz="0.024423267132098327 0.027124786129924888 0.066" rpy="0.0 0.0 0.8377580409572781"/><geometry><box size="0.0030000000000000027 0.016354298686921682 0.12"/></geometry><material name="glass_colour"><color rgba="0.75 0.85 0.95 0.45"/></material></visual>
+    <visual><origin xyz="0.011279120294685583 0.03471356284477311 0.066" rpy="0.0 0.0 1.2566370614359172"/><geometry><box size="0.0030000000000000027 0.016354298686921682 0.12"/></geometry><material name="glass_colour"><color rgba="0.75 0.85 0.95 0.45"/></material></visual>
+    <visual><origin xyz="-0.003815288909269347 0.036300049180941985 0.066" rpy="0.0 0.0 1.6755160819145563"/><geometry><box size="0.0030000000000000027 0.016354298686921682 0.12"/></geometry><material name="glass_colour"><color rgba="0.75 0.85 0.95 0.45"/></material></visual>
+    <visual><origin xyz="-0.018249999999999995 0.03160992723813202 0.066" rpy="0.0 0.0 2.0943951023931953"/><geometry><box size="0.0030000000000000027 0.016354298686921682 0.12"/></geometry><material name="glass_colour"><color rgba="0.75 0.85 0.95 0.45"/></material></visual>
+    <visual><origin xyz="-0.02952912029468558 0.021454161708675278 0.066" rpy="0.0 0.0 2.5132741228718345"/><geometry><box size="0.0030000000000000027 0.016354298686921682 0.12"/></geometry><material name="glass_colour"><color rgba="0.75 0.85 0.95 0.45"/></material></visual>
+    <visual><origin xyz="-0.03570238742678391 0.0075887767148482155 0.066" rpy="0.0 0.0 2.9321531433504737"/><geometry><box size="0.0030000000000000027 0.016354298686921682 0.12"/></geometry><material name="glass_colour"><color rgba="0.75 0.85 0.95 0.45"/></material></visual>
+    <visual><origin xyz="-0.03570238742678391 -0.007588776714848207 0.066" rpy="0.0 0.0 3.3510321638291125"/><geometry><box size="0.0030000000000000027 0.016354298686921682 0.12"/></geometry><material name="glass_colour"><color rgba="0.75 0.85 0.95 0.45"/></material></visual>
+    <visual><origin xyz="-0.02952912029468559 -0.021454161708675267 0.066" rpy="0.0 0.0 3.7699111843077517"/><geometry><box size="0.0030000000000000027 0.016354298686921682 0.12"/></geometry><material name="glass_colour"><color rgba="0.75 0.85 0.95 0.45"/></material></visual>
+    <visual><origin xyz="-0.01825000000000002 -0.031609927238132 0.066" rpy="0.0 0.0 4.1887902047863905"/><geometry><box size="0.0030000000000000027 0.016354298686921682 0.12"/></geometry><material name="glass_colour"><color rgba="0.75 0.85 0.95 0.45"/></material></visual>
+    <visual><origin xyz="-0.00381528890926938 -0.03630004918094198 0.066" rpy="0.0 0.0 4.607669225265029"/><geometry><box size="0.0030000000000000027 0.016354298686921682 0.12"/></geometry><material name="glass_colour"><color rgba="0.75 0.85 0.95 0.45"/></material></visual>
+    <visual><origin xyz="0.011279120294685575 -0.03471356284477311 0.066" rpy="0.0 0.0 5.026548245743669"/><geometry><box size="0.0030000000000000027 0.016354298686921682 0.12"/></geometry><material name="glass_colour"><color rgba="0.75 0.85 0.95 0.45"/></material></visual>
+    <visual><origin xyz="0.024423267132098338 -0.027124786129924885 0.066" rpy="0.0 0.0 5.445427266222309"/><geometry><box size="0.0030000000000000027 0.016354298686921682 0.12"/></geometry><material name="glass_colour"><color rgba="0.75 0.85 0.95 0.45"/></material></visual>
+    <visual><origin xyz="0.03334440920395494 -0.014845887472266707 0.066" rpy="0.0 0.0 5.8643062867009474"/><geometry><box size="0.0030000000000000027 0.016354298686921682 0.12"/></geometry><material name="glass_colour"><color rgba="0.75 0.85 0.95 0.45"/></material></visual>
+    <collision><origin xyz="0.0 0.0 0.003" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.038000000000000006" length="0.006"/></geometry></collision>
+    <collision><origin xyz="0.036500000000000005 0.0 0.066" rpy="0.0 0.0 0.0"/><geometry><box size="0.0030000000000000027 0.016354298686921682 0.12"/></geometry></collision>
+    <collision><origin xyz="0.033344409203954935 0.014845887472266707 0.066" rpy="0.0 0.0 0.41887902047863906"/><geometry><box size="0.0030000000000000027 0.016354298686921682 0.12"/></geometry></collision>
+    <collision><origin xyz="0.024423267132098327 0.027124786129924888 0.066" rpy="0.0 0.0 0.8377580409572781"/><geometry><box size="0.0030000000000000027 0.016354298686921682 0.12"/></geometry></collision>
+    <collision><origin xyz="0.011279120294685583 0.03471356284477311 0.066" rpy="0.0 0.0 1.2566370614359172"/><geometry><box size="0.0030000000000000027 0.016354298686921682 0.12"/></geometry></collision>
+    <collision><origin xyz="-0.003815288909269347 0.036300049180941985 0.066" rpy="0.0 0.0 1.6755160819145563"/><geometry><box size="0.0030000000000000027 0.016354298686921682 0.12"/></geometry></collision>
+    <collision><origin xyz="-0.018249999999999995 0.03160992723813202 0.066" rpy="0.0 0.0 2.0943951023931953"/><geometry><box size="0.0030000000000000027 0.016354298686921682 0.12"/></geometry></collision>
+    <collision><origin xyz="-0.02952912029468558 0.021454161708675278 0.066" rpy="0.0 0.0 2.5132741228718345"/><geometry><box size="0.0030000000000000027 0.016354298686921682 0.12"/></geometry></collision>
+    <collision><origin xyz="-0.03570238742678391 0.0075887767148482155 0.066" rpy="0.0 0.0 2.9321531433504737"/><geometry><box size="0.0030000000000000027 0.016354298686921682 0.12"/></geometry></collision>
+    <collision><origin xyz="-0.03570238742678391 -0.007588776714848207 0.066" rpy="0.0 0.0 3.3510321638291125"/><geometry><box size="0.0030000000000000027 0.016354298686921682 0.12"/></geometry></collision>
+    <collision><origin xyz="-0.02952912029468559 -0.021454161708675267 0.066" rpy="0.0 0.0 3.7699111843077517"/><geometry><box size="0.0030000000000000027 0.016354298686921682 0.12"/></geometry></collision>
+    <collision><origin xyz="-0.01825000000000002 -0.031609927238132 0.066" rpy="0.0 0.0 4.1887902047863905"/><geometry><box size="0.0030000000000000027 0.016354298686921682 0.12"/></geometry></collision>
+    <collision><origin xyz="-0.00381528890926938 -0.03630004918094198 0.066" rpy="0.0 0.0 4.607669225265029"/><geometry><box size="0.0030000000000000027 0.016354298686921682 0.12"/></geometry></collision>
+    <collision><origin xyz="0.011279120294685575 -0.03471356284477311 0.066" rpy="0.0 0.0 5.026548245743669"/><geometry><box size="0.0030000000000000027 0.016354298686921682 0.12"/></geometry></collision>
+    <collision><origin xyz="0.024423267132098338 -0.027124786129924885 0.066" rpy="0.0 0.0 5.445427266222309"/><geometry><box size="0.0030000000000000027 0.016354298686921682 0.12"/></geometry></collision>
+    <collision><origin xyz="0.03334440920395494 -0.014845887472266707 0.066" rpy="0.0 0.0 5.8643062867009474"/><geometry><box size="0.0030000000000000027 0.016354298686921682 0.12"/></geometry></collision>
+  </link>
+</robot>
