@@ -297,7 +297,7 @@ def run_reproduce(args) -> int:
             lo, hi = cov["landing_min_xy_m"], cov["landing_max_xy_m"]
             print(f"decoded throws land in x [{lo[0]:.2f}, {hi[0]:.2f}] m, y [{lo[1]:.2f}, {hi[1]:.2f}] m "
                   f"({cov['failed']}/{cov['n']} failed)")
-        print(f"report: {args.out / SUMMARY_NAME}")
+        print(f"report: {args.out / 'report.html'}; summary: {args.out / SUMMARY_NAME}")
     return 0
 
 

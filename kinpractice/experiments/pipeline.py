@@ -13,7 +13,8 @@
 5. Figs. 3-6 are drawn and ``summary.json`` is written.
 
 Everything lands in ``out_dir``: ``knowledge.db`` (the expanded database),
-``summary.json`` and ``figures/fig{3,4,5,6}_*.png``. Resumable: demonstrations
+``summary.json``, ``figures/fig{3,4,5,6}_*.png`` and ``report.html`` (the
+paper's numbers beside ours and the figures, one self-contained page). Resumable: demonstrations
 already in the database are kept, the expansion continues from its state,
 and finished evaluations are kept in the database's state table (keyed by
 their inputs), so a rerun after Ctrl-C repeats no finished rollout.
@@ -253,6 +254,9 @@ def reproduce_seed_a(
     tmp = out / (SUMMARY_NAME + ".tmp")
     tmp.write_text(json.dumps(summary, indent=1) + "\n")
     tmp.replace(out / SUMMARY_NAME)
+    from kinpractice.experiments.report import REPORT_NAME, write_report
+
+    write_report(summary, summary["figures"], out / REPORT_NAME)
     return summary
 
 

@@ -73,7 +73,7 @@ def format_summary(summary: dict, out: Path) -> str:
             lines.append(f"    mean {k:<18} {paper[k]['before']:>10.3f} l -> {paper[k]['after']:.3f} l")
     if "executions_per_new_movement" in paper:
         lines.append(f"    about {paper['executions_per_new_movement']} executions per new movement")
-    lines.append(f"  report: {out / 'summary.json'}; database: {out / summary['database']}")
+    lines.append(f"  report: {out / 'report.html'}; summary: {out / 'summary.json'}; database: {out / summary['database']}")
     lines.append("  figures: " + ", ".join(str(out / p) for p in summary["figures"].values()))
     lines.append(f"  wall time {summary['wall_time_s']:.0f} s")
     return "\n".join(lines)

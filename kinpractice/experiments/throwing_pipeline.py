@@ -9,7 +9,8 @@
 3. the comparison model (seed B: L = 4 trained on 200 throws) into ``model_L{L}_n{n}.npz``;
 4. :func:`~kinpractice.experiments.throwing_learning.compare_spaces` -- every
    finished case is kept in ``learning/{space}_{reward}.json``;
-5. ``fig4_error_curves.png``, ``fig5_first_hit.png`` and ``summary.json``.
+5. ``fig4_error_curves.png``, ``fig5_first_hit.png``, ``summary.json`` and ``report.html``
+   (the paper's claims beside our numbers and the figures, one self-contained page).
 
 Resumable: the database continues its schedule, a study / model / case whose
 settings match the request is read back instead of recomputed, so a rerun
@@ -222,6 +223,9 @@ def reproduce_throwing(
         "wall_time_s": time.monotonic() - t_start,
     }
     _write_json(out / SUMMARY_NAME, summary)
+    from kinpractice.experiments.report import REPORT_NAME, write_report
+
+    write_report(summary, summary["figures"], out / REPORT_NAME)
     return summary
 
 
