@@ -11,28 +11,11 @@ from __future__ import annotations
 from kinpractice.commands._per_task import register_per_task
 
 #: Modules whose ``register_render(subparsers)`` adds a ``render <task>`` sub-subcommand.
-TASK_COMMAND_MODULES = ("kinpractice.tasks.pouring.task",)
-
-
-def _render_throwing(args) -> int:
-    import numpy as np
-
-    from kinpractice.tasks.throwing import ThrowingTask
-    from kinpractice.tasks.throwing.render import render_throw
-
-    if not str(args.out).lower().endswith(".gif"):
-        raise ValueError(f"--out must name a .gif file, got {args.out!r}")
-    task = ThrowingTask()
-    demo = task.demonstrate(seed=args.seed)
-    query = task.query_space.denormalize(np.full(task.query_space.dim, 0.5))
-    info = render_throw(task, demo.dmp, query, args.out, seed=args.seed)
-    where = f"landed at ({info['landing_x']:.3f}, {info['landing_y']:.3f}) m" if info["landed"] else info["failure"]
-    print(f"wrote {args.out}: {info['frames']} frames; {where}")
-    return 0
+TASK_COMMAND_MODULES = ("kinpractice.tasks.pouring.task", "kinpractice.tasks.throwing.render")
 
 
 #: Task name -> renderer taking the common options (--out, --seed).
-RENDERERS = {"throwing": _render_throwing}
+RENDERERS: dict = {}
 
 
 def register(subparsers) -> None:

@@ -10,6 +10,85 @@ from pathlib import Path
 
 import numpy as np
 
+#: Default image size, pixels.
+DEFAULT_WIDTH, DEFAULT_HEIGHT = 640, 480
+
+
+def framing(points_m, view_from, fov_deg: float = 50.0, aspect: float = DEFAULT_WIDTH / DEFAULT_HEIGHT,
+            margin: float = 1.15, min_distance_m: float = 0.3):
+    """Eye and target (metres) of a camera looking along ``-view_from`` that sees all ``points_m``.
+
+    The target is the centre of the points' bounding box; the eye sits on
+    the ray from it towards ``view_from`` (a direction, normalised here), at
+    the smallest distance (at least ``min_distance_m``) from which every
+    point projects inside the image shrunk by ``margin`` (vertical field of
+    view ``fov_deg``, horizontal from ``aspect`` = width / height), found by
+    bisection between that and the distance at which the bounding sphere fits.
+    """
+    pts = np.asarray(points_m, dtype=float).reshape(-1, 3)
+    if len(pts) == 0 or not np.all(np.isfinite(pts)):
+        raise ValueError("framing needs at least one finite 3-D point (metres)")
+    d = np.asarray(view_from, dtype=float)
+    if d.shape != (3,) or np.linalg.norm(d) < 1e-12:
+        raise ValueError(f"view_from must be a non-zero 3-D direction, got {view_from}")
+    d = d / np.linalg.norm(d)
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    target = 0.5 * (lo + hi)
+    radius = max(0.5 * float(np.linalg.norm(hi - lo)), 1e-3)
+    half_v = np.radians(fov_deg) / 2.0
+    half_h = np.arctan(np.tan(half_v) * aspect)
+    far = max(margin * radius / np.sin(min(half_v, half_h)), min_distance_m)
+    up = np.array([0.0, 0.0, 1.0]) if abs(d[2]) < 0.99 else np.array([0.0, 1.0, 0.0])
+    right = np.cross(-d, up)
+    right /= np.linalg.norm(right)
+    cam_up = np.cross(right, -d)
+    rel = pts - target
+    x, y, z = rel @ right, rel @ cam_up, rel @ -d  # z: along the viewing direction
+
+    def fits(distance: float) -> bool:
+        depth = distance + z
+        return bool(np.all(depth > 0) and np.all(margin * np.abs(x) <= np.tan(half_h) * depth)
+                    and np.all(margin * np.abs(y) <= np.tan(half_v) * depth))
+
+    lo_d, hi_d = min_distance_m, far
+    if fits(lo_d):
+        hi_d = lo_d
+    for _ in range(40):
+        mid = 0.5 * (lo_d + hi_d)
+        lo_d, hi_d = (lo_d, mid) if fits(mid) else (mid, hi_d)
+    return target + hi_d * d, target
+
+
+def side_by_side(left: np.ndarray, right: np.ndarray, labels=("", ""), gap_px: int = 8) -> np.ndarray:
+    """Two (H, W, 3) uint8 frames next to each other on white, each with a label above it.
+
+    The frames may differ in size (each keeps its own); the label band is
+    28 pixels high, drawn with Pillow's default font.
+    """
+    from PIL import Image, ImageDraw
+
+    a, b = _check_frame(left), _check_frame(right)
+    band = 28
+    h = max(a.shape[0], b.shape[0]) + band
+    w = a.shape[1] + gap_px + b.shape[1]
+    canvas = Image.new("RGB", (w, h), (255, 255, 255))
+    canvas.paste(Image.fromarray(a), (0, band))
+    canvas.paste(Image.fromarray(b), (a.shape[1] + gap_px, band))
+    draw = ImageDraw.Draw(canvas)
+    font = _label_font()
+    for x0, label in ((0, labels[0]), (a.shape[1] + gap_px, labels[1])):
+        draw.text((x0 + 6, 5), str(label), fill=(20, 20, 20), font=font)
+    return np.asarray(canvas, dtype=np.uint8).copy()
+
+
+def _label_font():
+    from PIL import ImageFont
+
+    try:
+        return ImageFont.load_default(size=18)
+    except TypeError:  # Pillow < 10.1 has one bitmap size only
+        return ImageFont.load_default()
+
 
 class Camera:
     """Pinhole camera looking from ``eye_m`` at ``target_m``.
@@ -35,8 +114,8 @@ class Camera:
         eye_m=(1.6, -0.9, 1.6),
         target_m=(0.4, 0.2, 0.9),
         up=(0.0, 0.0, 1.0),
-        width: int = 320,
-        height: int = 240,
+        width: int = DEFAULT_WIDTH,
+        height: int = DEFAULT_HEIGHT,
         fov_deg: float = 50.0,
         near_m: float = 0.05,
         far_m: float = 10.0,
@@ -66,6 +145,14 @@ class Camera:
         )
         img = np.asarray(rgba, dtype=np.uint8).reshape(self.height, self.width, 4)
         return img[:, :, :3].copy()
+
+    @classmethod
+    def framed(cls, world, points_m, view_from, up=(0.0, 0.0, 1.0), width: int = DEFAULT_WIDTH,
+               height: int = DEFAULT_HEIGHT, fov_deg: float = 50.0, margin: float = 1.15) -> "Camera":
+        """A camera looking along ``-view_from`` that keeps all ``points_m`` (metres) in view (:func:`framing`)."""
+        eye, target = framing(points_m, view_from, fov_deg, width / height, margin)
+        return cls(world, eye_m=eye, target_m=target, up=up, width=width, height=height, fov_deg=fov_deg,
+                   near_m=0.02)
 
     @staticmethod
     def save_png(frame: np.ndarray, path) -> Path:
@@ -103,4 +190,4 @@ def _check_frame(frame) -> np.ndarray:
     return f
 
 
-__all__ = ["Camera"]
+__all__ = ["Camera", "DEFAULT_HEIGHT", "DEFAULT_WIDTH", "framing", "side_by_side"]

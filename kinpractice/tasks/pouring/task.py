@@ -604,18 +604,18 @@ def register_record(subparsers) -> str:
     return "pouring"
 
 
-def render_pour(task: PouringTask, query, out, seed: int = 0, fps: float = 10.0, width: int = 320,
-                height: int = 240) -> dict:
-    """Animated GIF of the teacher's pour at ``query`` (B's Camera, TinyRenderer); returns a summary."""
+def render_pour(task: PouringTask, query, out, seed: int = 0, fps: float = 10.0, width: int = 640,
+                height: int = 480) -> dict:
+    """Animated GIF of the teacher's pour at ``query`` (TinyRenderer, camera on the lip and the glass)."""
     from kinpractice.sim.camera import Camera
+    from kinpractice.tasks.pouring.render import pour_camera
     from kinpractice.tasks.pouring.teacher import guide_pour
 
     q = task.check_query(query)
     frames = []
     with PouringScene(task.config, q[:2], q[2], seed) as scene:
         scene.settle_and_tare()
-        camera = Camera(scene.world, eye_m=(q[0] + 0.75, q[1] - 0.45, 1.3), target_m=(q[0], q[1] + 0.1, 0.97),
-                        width=width, height=height)
+        camera = pour_camera(scene, q[:2], width, height)
         every = max(1, int(round(1.0 / (fps * scene.world.timestep_s))))
         count = {"n": 0}
 
@@ -638,10 +638,24 @@ def render_pour(task: PouringTask, query, out, seed: int = 0, fps: float = 10.0,
 def _run_render(args) -> int:
     task = PouringTask()
     query = parse_query(args.query, task)
-    out = _check_output_path(args.out, ".gif")
     if not (0 < args.fps <= 50):
         raise ValueError(f"--fps must be in (0, 50], got {args.fps}")
-    info = render_pour(task, query, out, seed=args.seed, fps=args.fps)
+    if not (16 <= args.width <= 4096 and 16 <= args.height <= 4096):
+        raise ValueError(f"--width and --height must be 16..4096 pixels, got {args.width}x{args.height}")
+    if args.compare:
+        from kinpractice.experiments.before_after import render_before_after
+
+        if len(args.compare) > 2:
+            raise ValueError(f"--compare takes one or two databases, got {len(args.compare)}")
+        out = _check_output_path(args.out)
+        dbs = list(args.compare) + [None] * (2 - len(args.compare))
+        info = render_before_after(task, dbs[0], dbs[1], query, out, seed=args.seed, fps=args.fps,
+                                   width=2 * args.width, height=args.height)
+        print(f"wrote {out}: before practice {info['before']['glass_l']:.3f} l, after practice "
+              f"{info['after']['glass_l']:.3f} l in the glass (target {TARGET_L} l)")
+        return 0
+    out = _check_output_path(args.out, ".gif")
+    info = render_pour(task, query, out, seed=args.seed, fps=args.fps, width=args.width, height=args.height)
     print(f"wrote {out}: {info['frames']} frames of a {info['duration_s']:.1f} s pour; "
           f"the scale reads {info['glass_l']:.3f} l")
     return 0
@@ -654,6 +668,11 @@ def register_render(subparsers) -> str:
     p.add_argument("--out", required=True, help="output .gif file")
     p.add_argument("--seed", type=int, default=0, help="seed of the teacher (default 0)")
     p.add_argument("--fps", type=float, default=10.0, help="frames per second of the GIF (default 10)")
+    p.add_argument("--width", type=int, default=640, help="image width in pixels (default 640; per pour with --compare)")
+    p.add_argument("--height", type=int, default=480, help="image height in pixels (default 480)")
+    p.add_argument("--compare", nargs="+", metavar="DB", default=None,
+                   help="render the generalized pour before and after practice side by side (.gif or .png): one "
+                        "database grown by practice (before = its demonstrations only), or DB_BEFORE DB_AFTER")
     p.set_defaults(func=_run_render)
     return "pouring"
 

@@ -14,12 +14,44 @@ class _ClientWorld:
         self.client = client
 
 
-def render_throw(task, movement, query, out_path, seed: int = 0, fps: float = 20.0, width: int = 320,
-                 height: int = 240) -> dict:
+def throw_camera_points(task, rec, target_xy) -> np.ndarray:
+    """Points (metres) a throw's picture must show: the spoon's path, the ball's flight, the basket's rim.
+
+    ``rec`` is the :class:`~kinpractice.tasks.throwing.scene.ThrowRecord` of
+    the same throw simulated without pictures.
+    """
+    pts = [np.asarray(rec.tool_positions_m, float).reshape(-1, 3),
+           np.asarray(rec.ball_positions_m, float).reshape(-1, 3)]
+    if target_xy is not None:
+        b = task.scene.basket_at(target_xy)
+        a = np.linspace(0.0, 2.0 * np.pi, 8, endpoint=False)
+        ring = np.stack([b.centre_xy_m[0] + b.outer_radius_m * np.cos(a),
+                         b.centre_xy_m[1] + b.outer_radius_m * np.sin(a), np.full(8, b.height_m)], axis=1)
+        pts += [ring, ring * np.array([1.0, 1.0, 0.0])]  # rim and foot
+    pts = np.concatenate(pts)
+    return pts[np.all(np.isfinite(pts), axis=1)]
+
+
+def throw_view_direction(points_m: np.ndarray) -> np.ndarray:
+    """From where the camera looks: across the throw (perpendicular to its horizontal span), a little above."""
+    span = points_m[:, :2].max(axis=0) - points_m[:, :2].min(axis=0)
+    along = np.array([1.0, 0.0]) if span[0] >= span[1] else np.array([0.0, 1.0])
+    across = np.array([-along[1], along[0]])
+    if across.sum() < 0:
+        across = -across
+    return np.array([across[0], across[1], 0.2])
+
+
+def render_throw(task, movement, query, out_path, seed: int = 0, fps: float = 20.0, width: int = 640,
+                 height: int = 480, frames_out: list | None = None) -> dict:
     """Execute one throw and write a GIF of it; returns the throw's measurements (plus ``frames``).
 
     The arm is loaded only for the picture and posed by ``resetJointState`` at
     every step (it is not part of the throw's physics; see ``ThrowingTask``).
+    The camera is framed on the spoon's path and the ball's flight, found by
+    simulating the same throw once without pictures first.
+    ``frames_out``: a list that receives the frames (for a side-by-side
+    picture); ``out_path`` None writes no file.
     """
     from kinpractice.sim.camera import Camera
     from kinpractice.sim.urdf import ARM_JOINTS, left_arm_urdf_path
@@ -35,8 +67,10 @@ def render_throw(task, movement, query, out_path, seed: int = 0, fps: float = 20
                            velocity_margin=task.velocity_margin)
     if path.failure is not None:
         raise ValueError(f"this throw cannot be executed, nothing to render: {path.failure}")
+    preview = simulate_throw(task.scene, path.positions_m, path.quats_wxyz, target, seed=seed)
+    points = throw_camera_points(task, preview, target)
     state = {}
-    frames = []
+    frames = [] if frames_out is None else frames_out
     every = max(1, int(round(1.0 / (fps * dt))))
 
     def setup(c):
@@ -46,8 +80,8 @@ def render_throw(task, movement, query, out_path, seed: int = 0, fps: float = 20
         state["arm"], state["joints"] = arm, [names[n] for n in ARM_JOINTS]
         for j in range(-1, c.getNumJoints(arm)):
             c.setCollisionFilterGroupMask(arm, j, 0, 0)  # the picture's arm never touches the ball
-        state["camera"] = Camera(_ClientWorld(c), eye_m=(0.6, 2.4, 1.4), target_m=(0.0, 0.2, 0.7),
-                                 width=width, height=height)
+        state["camera"] = Camera.framed(_ClientWorld(c), points, throw_view_direction(points), width=width,
+                                        height=height, margin=1.05)
         pose(c, 0)
         frames.append(state["camera"].frame())
 
@@ -63,8 +97,40 @@ def render_throw(task, movement, query, out_path, seed: int = 0, fps: float = 20
 
     rec = simulate_throw(task.scene, path.positions_m, path.quats_wxyz, target, seed=seed, setup=setup,
                          on_step=on_step, with_surface_bodies=True)
-    Camera.save_gif(frames, Path(out_path), fps=fps)
+    if out_path is not None:
+        Camera.save_gif(frames, Path(out_path), fps=fps)
     out = {"frames": len(frames), "landed": bool(rec.landed), "failure": rec.failure}
     if rec.landed:
         out.update(landing_x=float(rec.landing_centre_m[0]), landing_y=float(rec.landing_centre_m[1]))
     return out
+
+
+def _run_render(args) -> int:
+    from kinpractice.tasks.throwing import ThrowingTask
+
+    if not str(args.out).lower().endswith(".gif"):
+        raise ValueError(f"--out must name a .gif file, got {args.out!r}")
+    if not (16 <= args.width <= 4096 and 16 <= args.height <= 4096):
+        raise ValueError(f"--width and --height must be 16..4096 pixels, got {args.width}x{args.height}")
+    if not (0 < args.fps <= 50):
+        raise ValueError(f"--fps must be in (0, 50], got {args.fps}")
+    task = ThrowingTask()
+    demo = task.demonstrate(seed=args.seed)
+    query = task.query_space.denormalize(np.full(task.query_space.dim, 0.5))
+    info = render_throw(task, demo.dmp, query, args.out, seed=args.seed, fps=args.fps, width=args.width,
+                        height=args.height)
+    where = f"landed at ({info['landing_x']:.3f}, {info['landing_y']:.3f}) m" if info["landed"] else info["failure"]
+    print(f"wrote {args.out}: {info['frames']} frames; {where}")
+    return 0
+
+
+def register_render(subparsers) -> str:
+    """Add ``render throwing`` (the extension point of :mod:`kinpractice.commands.render`); returns the task name."""
+    p = subparsers.add_parser("throwing", help="animated GIF of the teacher's throw at the middle of the query space")
+    p.add_argument("--out", required=True, help="output .gif file")
+    p.add_argument("--seed", type=int, default=0, help="seed of the demonstration (default 0)")
+    p.add_argument("--fps", type=float, default=20.0, help="frames per second of the GIF (default 20)")
+    p.add_argument("--width", type=int, default=640, help="image width in pixels (default 640)")
+    p.add_argument("--height", type=int, default=480, help="image height in pixels (default 480)")
+    p.set_defaults(func=_run_render)
+    return "throwing"
