@@ -194,7 +194,8 @@ def test_render_writes_an_animated_gif(tmp_path):
     from PIL import Image
 
     out = tmp_path / "pour.gif"
-    assert main(["render", "pouring", "--query", "0.5,0.15,0.3", "--out", str(out), "--fps", "2"]) == 0
+    assert main(["render", "pouring", "--query", "0.5,0.15,0.3", "--out", str(out), "--fps", "2",
+                 "--width", "320", "--height", "240"]) == 0
     with Image.open(out) as im:
         # About 9 s of pour at 2 frames per second plus the first and last frame.
         assert 12 <= im.n_frames <= 30
