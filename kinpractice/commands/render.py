@@ -8,6 +8,7 @@ options ``--out`` and ``--seed``.
 
 from __future__ import annotations
 
+from kinpractice.commands._output import FILE_RULE
 from kinpractice.commands._per_task import register_per_task
 
 #: Modules whose ``register_render(subparsers)`` adds a ``render <task>`` sub-subcommand.
@@ -22,6 +23,6 @@ def register(subparsers) -> None:
     register_per_task(
         subparsers, "render", "render one execution of a task as a GIF",
         modules=TASK_COMMAND_MODULES, hook="register_render", functions=RENDERERS,
-        function_help="render a {task} execution as a GIF", out_help="output .gif file",
+        function_help="render a {task} execution as a GIF", out_help=f"output .gif file ({FILE_RULE})", out_suffix=".gif",
         seed_help="seed of the demonstration (default 0)",
     )
