@@ -61,11 +61,13 @@ def test_demonstration_replays_with_high_reward(task, demo):
     # Issue 4: each demonstration, fitted with N = 20 and replayed open loop, reaches R >= 0.9.
     assert outcome.reward >= 0.9
     m = outcome.measurements
-    # The unit of liquid is 2 ml; the scale averages 60 steps of contact forces: its error
-    # against the particle bookkeeping stays well below one unit plus 1 ml.
-    assert abs(m["glass_l"] - m["glass_l_true"]) < 0.003
-    # The static F/T estimate compares two averaged readings at rest; same bound.
-    assert abs(m["poured_l"] - m["poured_l_true"]) < 0.003
+    # The default sensors are noisy (kinpractice.tasks.pouring.sensors): the scale's error
+    # against the particle bookkeeping has std ~0.76 g (two readings of 0.5 g noise and 1 g
+    # quantization) plus what lands on the pan outside the glass: 4 ml is > 4 std.
+    assert abs(m["glass_l"] - m["glass_l_true"] - m["spill_on_pan_l_true"]) < 0.004
+    # The static F/T estimate: noise, 1/16 N quantization and a drifting bias give a std of
+    # ~2 g over a 10-20 s rollout; 8 ml is 4 std.
+    assert abs(m["poured_l"] - m["poured_l_true"]) < 0.008
     assert m["spill_l_true"] <= 0.004  # at most two stray units
     assert m["in_flight_l_true"] == 0.0
     assert abs(m["glass_l_true"] - 0.2) < 0.02

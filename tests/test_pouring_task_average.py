@@ -18,7 +18,9 @@ from kinpractice.tasks.pouring.task import N_BASIS, PouringTask, fit_demonstrati
 
 
 def test_average_of_corner_demonstrations_is_not_good_enough():
-    task = PouringTask()
+    # Ideal sensors and identical trials: the claim is about the joint-space average itself,
+    # and the development measurement below was made without sensor noise.
+    task = PouringTask(sensors="ideal")
     corners = [q for q in task.corner_queries() if q[2] == 1.0]
     vectors = [fit_demonstration(task.demonstrate(q, seed=k)).to_vector() for k, q in enumerate(corners)]
     centre = np.array([np.mean(task.config.x_range_m), np.mean(task.config.y_range_m), 1.0])

@@ -270,6 +270,8 @@ class PouringPhysics:
         self.settle_speed_m_s, self.settle_time_s = float(settle_speed_m_s), float(settle_time_s)
         self.glass_empty_mass_kg = p.getDynamicsInfo(glass_body, -1, physicsClientId=client)[0]
         self._glass_rest_pose = None
+        #: Spilled units that landed on the scale's pan (frozen with no mass: the scale does not feel them).
+        self.spilled_on_pan_units = 0
         self.bottle_com_local_m = bottle_com_in_bottle_frame_m(bottle_shape, hollow=(mode == "particles"))
         if mode == "reduced":
             self.pool.ignore_collisions_with(bottle_body, -1)
@@ -426,16 +428,29 @@ class PouringPhysics:
             return
         flying = moving[is_flying]
         touched = set()
+        on_pan = set()
         for g in self.ground_bodies:
             for c in p.getContactPoints(bodyA=g, physicsClientId=self.client):
                 i = pool.index_of(c[2])
                 if i is not None:
                     touched.add(i)
-        spill = (rest_time[is_flying] >= self.rest_spill_s) | (pos[new == pt.FLIGHT, 2] < -0.5)
+                    if g == self.scale.pan:
+                        on_pan.add(i)
+        flying_pos = pos[new == pt.FLIGHT]
+        spill = (rest_time[is_flying] >= self.rest_spill_s) | (flying_pos[:, 2] < -0.5)
         if touched:
             spill |= np.array([int(i) in touched for i in flying], dtype=bool)
-        for i in flying[spill]:
+        for i, at in zip(flying[spill], flying_pos[spill]):
             pool.spill(int(i))
+            if int(i) in on_pan or self._rests_on_pan(at):
+                self.spilled_on_pan_units += 1
+
+    def _rests_on_pan(self, position_m) -> bool:
+        """True for a point within a particle diameter above the pan's top, inside its radius."""
+        cx, cy, top = self.scale.pan_top_xyz_m
+        radial = np.hypot(position_m[0] - cx, position_m[1] - cy)
+        height = position_m[2] - top
+        return bool(radial <= self.scale.shape.pan_radius_m and -0.001 <= height <= 2.0 * self.pool.radius_m + 0.001)
 
     def _glass_moved(self, gpos, gorn) -> bool:
         pos0, orn0 = self._glass_rest_pose

@@ -1,4 +1,4 @@
-"""The pouring task (issue 4; seed A section IV): pour 0.2 l into a glass on a scale, whatever the bottle holds.
+"""The pouring task of the structured-exploration paper (section IV): pour 0.2 l into a glass on a scale.
 
 Scene (world frame, metres; the arm's torso_2_link at ``base_position_m``):
 a table, a kitchen scale at the query position (x, y) with a glass on it, and
@@ -17,317 +17,39 @@ Reward (seed A, eq. 7), from the sensors only::
 The simulator's bookkeeping of every liquid unit is reported beside the
 readings (keys ending in ``_true``) and never enters R.
 
+By default the readings come through a noisy
+:class:`~kinpractice.tasks.pouring.sensors.SensorModel` (a kitchen scale
+with 1 g resolution that settles, a wrist F/T with noise, resolution and a
+drifting bias) and every trial's world varies a little (glass position,
+liquid, grasp), all drawn from the rollout seed; ``sensors="ideal"`` reads
+the simulator as it is, with identical trials.
+
 A :class:`PouringTask` holds plain configuration (picklable); every
 :meth:`PouringTask.execute` and :meth:`PouringTask.demonstrate` builds a
-fresh :class:`PouringScene` (its own pybullet client) in the calling process.
+fresh :class:`~kinpractice.tasks.pouring.rig.PouringScene` (its own pybullet
+client) in the calling process. The pieces live in their own modules
+(``config``, ``rig``, ``monitor``, ``reward``, ``sensors``); this module
+re-exports them.
 """
 
 from __future__ import annotations
 
-import functools
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
 from kinpractice.tasks.base import Outcome, QuerySpace
 from kinpractice.tasks.base import load_queries_file as _load_queries
-from kinpractice.tasks.pouring.teacher import (
-    BOTTLE_IN_FLANGE_ROTATION,
-    PourScript,
-    bottle_in_flange_position_m,
-    flange_pose_for,
-    lip_in_bottle_m,
-)
+from kinpractice.tasks.pouring.config import N_BASIS, TARGET_L, PouringConfig
+from kinpractice.tasks.pouring.monitor import GRASP_CHECK_S, RolloutMonitor
+from kinpractice.tasks.pouring.reward import reward_eq7
+from kinpractice.tasks.pouring.rig import PouringScene, _home_joint_angles
+from kinpractice.tasks.pouring.sensors import SensorModel, resolve_sensor_model
 
-TARGET_L = 0.2
-N_BASIS = 20
-
-
-@dataclass(frozen=True)
-class PouringConfig:
-    """Plain configuration of the pouring scene (metres, litres, seconds, newtons).
-
-    The query rectangle (0.24 m x 0.10 m in front of the left arm) was
-    chosen with the arm's kinematics: at its corners the teacher's pour
-    poses (lip 5 cm above the rim, tilt 75-110 deg) have IK solutions with
-    every joint at least 0.06 rad inside its limits, and the recorded
-    demonstrations stay inside them; widening x to 0.35-0.65 m puts joint 1
-    on its limit at the (0.35, 0.10) corner, and y below ~0.08 m puts
-    joint 7 on its limit at 100 deg. Over this width the joint-space average
-    of the corner movements misses the glass centre by 2-3 cm (forward
-    kinematics is not linear), which is what generalization must fix.
-    """
-
-    x_range_m: tuple[float, float] = (0.38, 0.62)
-    y_range_m: tuple[float, float] = (0.10, 0.20)
-    volume_range_l: tuple[float, float] = (0.3, 1.0)
-    base_position_m: tuple[float, float, float] = (0.0, 0.0, 1.05)
-    home_flange_m: tuple[float, float, float] = (0.50, 0.35, 1.04)
-    table_top_z_m: float = 0.75
-    table_center_xy_m: tuple[float, float] = (0.55, 0.15)
-    table_half_xy_m: tuple[float, float] = (0.35, 0.45)
-    grasp_height_m: float = 0.10
-    lip_above_rim_m: float = 0.05
-    lip_behind_centre_m: float = 0.02
-    unit_volume_l: float = 0.002
-    timestep_s: float = 1.0 / 240.0
-    solver_iterations: int = 50
-    hand_stiffness_n_m: float = 1500.0
-    hand_damping_ns_m: float = 80.0
-    hand_rot_stiffness_nm_rad: float = 20.0
-    hand_rot_damping_nms_rad: float = 0.6
-    hand_tremor_m: float = 0.0003
-    null_space_stiffness_nm_rad: float = 5.0
-    pre_settle_s: float = 0.5
-    ft_average_steps: int = 60
-    max_settle_s: float = 4.0
-    rest_speed_m_s: float = 0.05
-    dmp_dt_s: float = 0.01
-    script: PourScript = field(default_factory=PourScript)
-
-
-@functools.lru_cache(maxsize=8)
-def _home_joint_angles(config: PouringConfig) -> tuple[float, ...]:
-    from kinpractice.sim import Q_HOME, KinematicChain, pose_matrix
-
-    chain = KinematicChain(base_in_world=pose_matrix(config.base_position_m, (1.0, 0.0, 0.0, 0.0)))
-    from kinpractice.tasks.pouring.liquid import BottleShape
-
-    pos, quat = flange_pose_for(0.0, _home_lip(config, BottleShape()), BottleShape(), config.grasp_height_m)
-    result = chain.ik(pos, quat, Q_HOME)
-    if not result.success:
-        raise ValueError(f"the home pose {config.home_flange_m} m is not reachable upright (IK failed)")
-    return tuple(float(v) for v in result.q)
-
-
-def _unload_renderer(client: int) -> None:
-    """Unload the TinyRenderer plugin of a fresh pybullet client (nothing can be drawn in it afterwards).
-
-    ``loadPlugin`` of a plugin that is already loaded returns its id; the
-    silencing covers a pybullet build without it (warnings on stdout, id -1).
-    """
-    from kinpractice.sim._silence import c_stdout_silenced, import_pybullet
-
-    pybullet = import_pybullet()
-    with c_stdout_silenced():
-        plugin = pybullet.loadPlugin("tinyRendererPlugin", physicsClientId=client)
-    if plugin >= 0:
-        pybullet.unloadPlugin(plugin, physicsClientId=client)
-
-
-def _home_lip(config: PouringConfig, shape) -> np.ndarray:
-    """Lip position with the bottle upright at home: flange position minus grasp height plus the lip offset."""
-    from kinpractice.tasks.pouring.teacher import bottle_rotation
-
-    origin = np.asarray(config.home_flange_m) - np.array([0.0, 0.0, config.grasp_height_m])
-    return origin + bottle_rotation(0.0) @ lip_in_bottle_m(shape)
-
-
-class PouringScene:
-    """One episode's pybullet world: table, scale with glass at (x, y), arm at home holding the bottle.
-
-    Parameters
-    ----------
-    config : PouringConfig
-    glass_xy_m : (float, float)
-    volume_l : float
-    seed : int
-        Seeds the liquid's release positions across the mouth.
-    renderable : bool
-        False for a scene no camera will look at (a learner's rollout): the
-        client's TinyRenderer plugin is unloaded before any body is created
-        and the particles get no visual shape. pybullet converts the shapes
-        of every new body for that renderer, which made a particle cost
-        0.26 ms of CPU to create instead of 0.02 ms and the scene 55 ms to
-        build instead of 40 ms (measured); camera images of such a scene are
-        black. The physics does not depend on it (same bits, tested).
-    """
-
-    def __init__(self, config: PouringConfig, glass_xy_m, volume_l: float, seed: int = 0,
-                 renderable: bool = True):
-        from kinpractice.sim import Arm, PhysicsSettings, World
-        from kinpractice.sim.ft_sensor import WristFTSensor
-        from kinpractice.primitives.quaternion import quaternion_from_matrix
-        from kinpractice.tasks.pouring.bottle import bottle_com_in_bottle_frame_m, create_bottle
-        from kinpractice.tasks.pouring.glass import GlassShape, Scale, ScaleShape, create_glass
-        from kinpractice.tasks.pouring.liquid import BottleShape
-        from kinpractice.tasks.pouring.scene import PouringPhysics, add_floor_and_table
-
-        self.config = config
-        self.glass_xy_m = (float(glass_xy_m[0]), float(glass_xy_m[1]))
-        self.volume_l = float(volume_l)
-        self.bottle_shape = BottleShape()
-        self.glass_shape = GlassShape()
-        self.world = World(settings=PhysicsSettings(timestep_s=config.timestep_s,
-                                                    solver_iterations=config.solver_iterations), ground=False)
-        try:
-            cid = self.world.client_id
-            if not renderable:
-                _unload_renderer(cid)
-            floor, table = add_floor_and_table(cid, config.table_center_xy_m, config.table_half_xy_m,
-                                               config.table_top_z_m)
-            self.scale = Scale(cid, (*self.glass_xy_m, config.table_top_z_m), ScaleShape())
-            self.glass_body = create_glass(cid, self.glass_shape, self.scale.pan_top_xyz_m)
-            self.q_home = np.array(_home_joint_angles(config))
-            self.arm = Arm(self.world, base_position_m=config.base_position_m, q_init=self.q_home)
-            units = round(self.volume_l / config.unit_volume_l)
-            self.bottle_body = create_bottle(cid, self.bottle_shape, units * config.unit_volume_l)
-            # The body's base frame is its centre of mass (bottle.py); weld that point.
-            com_in_flange = bottle_in_flange_position_m(config.grasp_height_m) + BOTTLE_IN_FLANGE_ROTATION @ (
-                bottle_com_in_bottle_frame_m(self.bottle_shape, hollow=False))
-            self.arm.attach_tool(self.bottle_body, com_in_flange, quaternion_from_matrix(BOTTLE_IN_FLANGE_ROTATION))
-            # The compliant mode's payload model: the full bottle as a point mass at its centre of mass.
-            self.arm.set_payload(self.bottle_shape.empty_mass_kg + units * config.unit_volume_l, com_in_flange)
-            self.physics = PouringPhysics(
-                client=cid, bottle_body=self.bottle_body, bottle_shape=self.bottle_shape, volume_l=self.volume_l,
-                glass_body=self.glass_body, glass_shape=self.glass_shape, scale=self.scale,
-                ground_bodies=(floor, table, self.scale.base, self.scale.pan), unit_volume_l=config.unit_volume_l,
-                seed=seed, time_step_s=config.timestep_s, particle_visuals=renderable,
-            )
-            self.world.add_pre_step(self.physics.pre_step)
-            self.world.add_post_step(self.physics.post_step)
-            self.ft = WristFTSensor(self.arm)
-            self._bottle_in_flange = np.eye(4)
-            self._bottle_in_flange[:3, :3] = BOTTLE_IN_FLANGE_ROTATION
-            self._bottle_in_flange[:3, 3] = bottle_in_flange_position_m(config.grasp_height_m)
-        except BaseException:
-            self.world.close()
-            raise
-
-    # ------------------------------------------------------------------ geometry
-    def home_lip_m(self) -> np.ndarray:
-        return _home_lip(self.config, self.bottle_shape)
-
-    def pour_lip_m(self, glass_xy_m) -> np.ndarray:
-        """Where the teacher holds the lip while pouring: above the rim, a little towards the bottle's side."""
-        rim_z = self.scale.top_z_m + self.glass_shape.bottom_m + self.glass_shape.height_m
-        # The bottle pours towards world -y, so "towards the bottle" is +y.
-        return np.array([glass_xy_m[0], glass_xy_m[1] + self.config.lip_behind_centre_m,
-                         rim_z + self.config.lip_above_rim_m])
-
-    # ------------------------------------------------------------------ health
-    def broken_reason(self) -> str | None:
-        """Why the episode is broken (NaN state, exploding joints, bottle dropped), or None.
-
-        Reads the joint state and the bottle pose from the simulator; a
-        caller that already holds the joint state uses
-        :meth:`joint_broken_reason` and :meth:`grasp_broken_reason`.
-        """
-        q, qd = self.arm.joint_state()
-        return self.joint_broken_reason(q, qd) or self.grasp_broken_reason()
-
-    def joint_broken_reason(self, q: np.ndarray, qd: np.ndarray) -> str | None:
-        """Why the joint state (q rad, qd rad/s) is broken (non-finite, |qd| above 3x the limit), or None."""
-        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
-            return "non-finite joint state (the simulation blew up)"
-        if np.any(np.abs(qd) > 3.0 * self.arm.velocity_limits):
-            j = int(np.argmax(np.abs(qd) / self.arm.velocity_limits))
-            return f"exploding joint velocity: {self.arm.joint_names[j]} at {qd[j]:.2f} rad/s"
-        return None
-
-    def grasp_broken_reason(self) -> str | None:
-        """"bottle dropped" if the bottle is more than 2 cm from where the grasp holds it, or None."""
-        origin, _ = self.physics.bottle_frame()
-        expected = (self.arm.flange_matrix() @ self._bottle_in_flange)[:3, 3]
-        gap = float(np.linalg.norm(origin - expected))
-        if not math.isfinite(gap) or gap > 0.02:
-            return f"bottle dropped: {gap * 1000:.0f} mm away from the grasp"
-        return None
-
-    # ------------------------------------------------------------------ readings
-    def settle_and_tare(self) -> None:
-        """Hold at home for ``pre_settle_s`` and tare the scale with the empty glass on it."""
-        self.arm.hold()
-        self.world.step(int(round(self.config.pre_settle_s / self.config.timestep_s)))
-        self.scale.tare()
-
-    def static_force_n(self) -> np.ndarray:
-        """World-frame wrist force at rest, averaged over ``ft_average_steps`` steps (newtons)."""
-        self.arm.hold()
-        return self.ft.measure(self.config.ft_average_steps).force_n
-
-    def scale_l(self) -> float:
-        """The scale reading as litres of water (1 kg/l)."""
-        return self.scale.read_kg()
-
-    def settle_liquid(self) -> float:
-        """Hold still until no liquid is in flight and the glass contents are at rest; returns seconds waited."""
-        from kinpractice.tasks.pouring import particles as pt
-
-        self.arm.hold()
-        dt = self.world.timestep_s
-        pool = self.physics.pool
-        waited = 0.0
-        while waited < self.config.max_settle_s:
-            self.world.step(12)
-            waited += 12 * dt
-            if self.physics.liquid.last_flow_m3_s > 0:
-                continue
-            # Particles frozen in the glass (static, always in state GLASS) have exactly zero
-            # velocity: leaving them out of the maximum changes no decision and saves a read each.
-            moving = np.flatnonzero(((pool.state == pt.FLIGHT) | (pool.state == pt.GLASS)) & ~pool.static)
-            if len(moving) == 0 or np.max(pool.speeds(moving)) < self.config.rest_speed_m_s:
-                if not np.any(pool.state == pt.FLIGHT):
-                    break
-        return waited
-
-    def truth_l(self) -> dict[str, float]:
-        return self.physics.ground_truth().litres()
-
-    def close(self) -> None:
-        self.world.close()
-
-    def __enter__(self) -> PouringScene:
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
-
-
-#: Seconds between two checks that the bottle is still in the grasp during a rollout.
-GRASP_CHECK_S = 0.05
-
-
-class _RolloutMonitor:
-    """``on_step_state`` of :meth:`Arm.track` in a rollout: records the tilt, stops a broken rollout.
-
-    Every step: the bottle tilt (radians) is appended to ``tilt``, and the
-    joint state that ``track`` just read is checked (non-finite, exploding
-    velocity; :meth:`PouringScene.joint_broken_reason`), so those breaks stop
-    the rollout at the step they happen. Every ``GRASP_CHECK_S`` seconds (12
-    steps at 240 Hz) the bottle is checked against the grasp
-    (:meth:`PouringScene.grasp_broken_reason`): it reads the bottle and
-    gripper poses and costs about six joint checks, and a dropped bottle
-    stays dropped, so a rollout whose bottle slips out is detected at most
-    ``GRASP_CHECK_S`` seconds later (it fails with R = 0 either way; only
-    the recorded trajectory is up to 11 steps longer and the reported gap
-    larger). None of the checks changes the simulation: they only read it.
-    """
-
-    def __init__(self, scene: PouringScene):
-        self.scene = scene
-        self.tilt: list[float] = []
-        self.reason: str | None = None
-        self._tilt_rad = scene.physics.tilt_rad
-        self._velocity_bound = 3.0 * scene.arm.velocity_limits
-        self._grasp_every = max(1, int(round(GRASP_CHECK_S / scene.world.timestep_s)))
-        self._steps = 0
-
-    def __call__(self, t: float, q: np.ndarray, qd: np.ndarray) -> bool:
-        self.tilt.append(self._tilt_rad())
-        self._steps += 1
-        # One cheap test for the common healthy case; NaN fails "<=", so it is caught here too.
-        if not (np.isfinite(q).all() and (np.abs(qd) <= self._velocity_bound).all()):
-            self.reason = self.scene.joint_broken_reason(q, qd)
-        elif self._steps % self._grasp_every == 0:
-            self.reason = self.scene.grasp_broken_reason()
-        return self.reason is not None
-
-
-def reward_eq7(glass_l: float, spill_l: float, target_l: float = TARGET_L) -> float:
-    """Seed A eq. 7: R = 5 (0.2 - |0.2 - m_g| - m_s) clipped to [0, 1]; m_s below 0 (sensor noise) counts as 0."""
-    return float(np.clip(5.0 * (target_l - abs(target_l - glass_l) - max(spill_l, 0.0)), 0.0, 1.0))
+#: The monitor's former private name (kept for callers that import it from here).
+_RolloutMonitor = RolloutMonitor
 
 
 @dataclass
@@ -337,12 +59,17 @@ class PouringTask:
     Parameters
     ----------
     config : PouringConfig
+    sensors : {"noisy", "ideal"} or SensorModel, default "noisy"
+        How the scale and the wrist F/T read, and how much each trial's
+        world varies (:mod:`~kinpractice.tasks.pouring.sensors`).
     """
 
     config: PouringConfig = field(default_factory=PouringConfig)
     name: str = "pouring"
+    sensors: Any = "noisy"
 
     def __post_init__(self) -> None:
+        self.sensor_model: SensorModel = resolve_sensor_model(self.sensors)
         c = self.config
         self.query_space = QuerySpace(
             names=("x", "y", "v"),
@@ -382,9 +109,10 @@ class PouringTask:
         from kinpractice.tasks.pouring.teacher import guide_pour
 
         q = self.check_query(query)
-        with PouringScene(self.config, q[:2], q[2], seed) as scene:
+        with PouringScene(self.config, q[:2], q[2], seed, sensors=self.sensor_model) as scene:
             scene.settle_and_tare()
-            recording = guide_pour(scene, q[2], q[:2], self.config.script, seed)
+            # The teacher sees where the glass really stands (trial variation), not the query.
+            recording = guide_pour(scene, q[2], scene.glass_xy_m, self.config.script, seed)
             scene.settle_liquid()
             recording.info.update({f"{k}_after_demo": v for k, v in scene.truth_l().items()})
             recording.info["scale_l_after_demo"] = scene.scale_l()
@@ -432,10 +160,10 @@ class PouringTask:
         if reason is not None:
             return Outcome(0.0, {}, {"t": traj.t, "q_des": traj.y}, "joint limits: " + reason)
         # No camera looks at a rollout: build it without the renderer (faster, same physics).
-        with PouringScene(cfg, q[:2], q[2], seed, renderable=False) as scene:
+        with PouringScene(cfg, q[:2], q[2], seed, renderable=False, sensors=self.sensor_model) as scene:
             scene.settle_and_tare()
             force_before = scene.static_force_n()
-            monitor = _RolloutMonitor(scene)
+            monitor = RolloutMonitor(scene)
             result = scene.arm.track(traj.t, traj.y, traj.yd, on_step_state=monitor)
             if monitor.reason is None and not result.stopped_early:
                 # The last grasp check may be up to GRASP_CHECK_S old.
@@ -462,6 +190,7 @@ class PouringTask:
             "spill_l_true": truth["spilled_l"],
             "poured_l_true": truth["initial_l"] - truth["bottle_l"],
             "in_flight_l_true": truth["flight_l"],
+            "spill_on_pan_l_true": truth["spilled_on_pan_l"],
             "glass_error_l": glass_l - truth["glass_l"],
             "poured_error_l": poured_l - (truth["initial_l"] - truth["bottle_l"]),
             "max_tracking_error_rad": result.max_error_rad,
@@ -612,7 +341,7 @@ def render_pour(task: PouringTask, query, out, seed: int = 0, fps: float = 10.0,
 
     q = task.check_query(query)
     frames = []
-    with PouringScene(task.config, q[:2], q[2], seed) as scene:
+    with PouringScene(task.config, q[:2], q[2], seed, sensors=task.sensor_model) as scene:
         scene.settle_and_tare()
         camera = Camera(scene.world, eye_m=(q[0] + 0.75, q[1] - 0.45, 1.3), target_m=(q[0], q[1] + 0.1, 0.97),
                         width=width, height=height)
@@ -626,7 +355,7 @@ def render_pour(task: PouringTask, query, out, seed: int = 0, fps: float = 10.0,
 
         frames.append(camera.frame())
         scene.world.add_post_step(grab)
-        recording = guide_pour(scene, q[2], q[:2], task.config.script, seed)
+        recording = guide_pour(scene, q[2], scene.glass_xy_m, task.config.script, seed)
         scene.settle_liquid()
         scene.world.remove_post_step(grab)
         frames.append(camera.frame())
@@ -664,6 +393,9 @@ __all__ = [
     "PouringConfig",
     "PouringScene",
     "PouringTask",
+    "GRASP_CHECK_S",
+    "RolloutMonitor",
+    "SensorModel",
     "fit_demonstration",
     "load_queries_file",
     "movement_record",

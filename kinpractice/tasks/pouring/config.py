@@ -1,0 +1,54 @@
+"""Plain configuration of the pouring scene and the task's constants (metres, litres, seconds, newtons)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from kinpractice.tasks.pouring.teacher import PourScript
+
+TARGET_L = 0.2
+N_BASIS = 20
+
+
+@dataclass(frozen=True)
+class PouringConfig:
+    """Plain configuration of the pouring scene (metres, litres, seconds, newtons).
+
+    The query rectangle (0.24 m x 0.10 m in front of the left arm) was
+    chosen with the arm's kinematics: at its corners the teacher's pour
+    poses (lip 5 cm above the rim, tilt 75-110 deg) have IK solutions with
+    every joint at least 0.06 rad inside its limits, and the recorded
+    demonstrations stay inside them; widening x to 0.35-0.65 m puts joint 1
+    on its limit at the (0.35, 0.10) corner, and y below ~0.08 m puts
+    joint 7 on its limit at 100 deg. Over this width the joint-space average
+    of the corner movements misses the glass centre by 2-3 cm (forward
+    kinematics is not linear), which is what generalization must fix.
+    """
+
+    x_range_m: tuple[float, float] = (0.38, 0.62)
+    y_range_m: tuple[float, float] = (0.10, 0.20)
+    volume_range_l: tuple[float, float] = (0.3, 1.0)
+    base_position_m: tuple[float, float, float] = (0.0, 0.0, 1.05)
+    home_flange_m: tuple[float, float, float] = (0.50, 0.35, 1.04)
+    table_top_z_m: float = 0.75
+    table_center_xy_m: tuple[float, float] = (0.55, 0.15)
+    table_half_xy_m: tuple[float, float] = (0.35, 0.45)
+    grasp_height_m: float = 0.10
+    lip_above_rim_m: float = 0.05
+    lip_behind_centre_m: float = 0.02
+    unit_volume_l: float = 0.002
+    timestep_s: float = 1.0 / 240.0
+    solver_iterations: int = 50
+    hand_stiffness_n_m: float = 1500.0
+    hand_damping_ns_m: float = 80.0
+    hand_rot_stiffness_nm_rad: float = 20.0
+    hand_rot_damping_nms_rad: float = 0.6
+    hand_tremor_m: float = 0.0003
+    null_space_stiffness_nm_rad: float = 5.0
+    pre_settle_s: float = 0.5
+    ft_average_steps: int = 60
+    max_settle_s: float = 4.0
+    rest_speed_m_s: float = 0.05
+    dmp_dt_s: float = 0.01
+    script: PourScript = field(default_factory=PourScript)
+
