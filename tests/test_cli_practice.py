@@ -25,8 +25,10 @@ def demo_db(tmp_path_factory):
 
 
 def practice_argv(db, n=3):
+    # "any-rollout" acceptance: within the small budget that keeps this test fast, the paper's order
+    # (only step-5 evaluations accepted) adds no movement at these points, and resuming is the point here.
     return ["practice", "reach3", "--db", str(db), "--add", str(n), "--backend", "serial", "--seed", "4",
-            "--method", "lwr", "--threshold", "0.85", "--max-executions", "20"]
+            "--method", "lwr", "--threshold", "0.85", "--max-executions", "20", "--acceptance", "any-rollout"]
 
 
 def snapshot(db):

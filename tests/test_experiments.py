@@ -140,6 +140,15 @@ def test_reproduce_pipeline_writes_report_and_resumes(tmp_path):
     assert lwr["after"]["mean"]["reward"] != summary["after"]["mean"]["reward"]  # a different fit
     rewards = [r["reward"] for r in summary["test_queries"]["before"]]
     assert summary["before"]["mean"]["reward"] == pytest.approx(np.mean(rewards), rel=1e-12)
+    # The summary names the acceptance mode and the sensor model (reach3 has none).
+    assert summary["search"]["acceptance"] == "paper" and summary["sensors"] is None
+    # Every test query is at least 0.1 (normalized to the query box) from every demonstrated and
+    # practised query.
+    space = CountingTask().query_space
+    with KnowledgeBase(out / "knowledge.db", readonly=True) as kb:
+        training = space.normalize(np.vstack([kb.queries("reach3"), [h["query"] for h in e["history"]]]))
+    tests = space.normalize(np.array([r["query"] for r in summary["test_queries"]["before"]]))
+    assert np.min(np.linalg.norm(tests[:, None] - training[None], axis=2)) >= 0.1
     for name in ("fig3", "fig4", "fig5", "fig6"):
         png = out / summary["figures"][name]
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20_000

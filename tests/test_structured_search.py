@@ -23,6 +23,7 @@ from kinpractice.learn import (
     dmp_layout,
     expand_database,
     fit_generalizer,
+    mean_squared_jerk,
     make_backend,
     rollout_seed,
     structured_search,
@@ -119,23 +120,56 @@ def gpr(grid_demos):
     return GPRGeneralizer().fit(GRID, grid_demos)
 
 
-def test_search_reaches_threshold_in_few_executions(gpr):
+def test_search_reaches_threshold_in_few_executions(gpr, grid_demos):
     executions = []
+    demo_jerk = max(mean_squared_jerk(d) for d in grid_demos)
     for seed in (0, 1, 2):
         for q in BETWEEN:
             assert TASK.execute(gpr.predict(q), q, seed=0).reward < 0.9  # generalization alone is not enough
-            res = structured_search(TASK, gpr, q, config=StructuredSearchConfig(threshold=0.9, max_executions=40),
+            res = structured_search(TASK, gpr, q, config=StructuredSearchConfig(threshold=0.9, max_executions=60),
                                     seed=seed, backend="serial")
+            assert res.acceptance == "paper"
             assert res.executions == len(res.rewards)
             assert res.accepted, f"query {q} seed {seed}: best reward {res.reward:.3f} after {res.executions}"
             assert res.reward >= 0.9
+            # The paper's order: what is accepted is a step-1 or step-5 evaluation, never an exploratory rollout.
+            assert res.reward == res.evaluation_rewards[-1] and res.reward == res.rewards[-1]
             # The accepted movement really is what was executed: re-running it with its seed gives its reward.
             assert TASK.execute(res.movement, q, seed=res.rollout_seed).reward == res.reward
+            # As smooth as the demonstrations (the database here): squared jerk on normalized time.
+            assert res.jerk == pytest.approx(mean_squared_jerk(res.movement), rel=1e-12)
+            assert res.jerk <= demo_jerk and res.jerk_limit == pytest.approx(demo_jerk, rel=1e-12)
+            assert res.reference_rms_rad <= 0.25
             executions.append(res.executions)
-    # Measured over seeds 0-2 at these 5 queries: 13.7 executions per search on average, 35 at most
-    # (seed A reports about 10 on the real pouring task); 20 leaves room while failing a search that
-    # degrades into blind exploration (which exhausts the 40-execution budget).
-    assert np.mean(executions) <= 20
+    # Measured over seeds 0-2 at these 5 queries (paper acceptance): 26.0 executions per search on
+    # average, 56 at most (with a budget of 40, 14 of 15 accepted); with acceptance="any-rollout"
+    # 13.4 on average, 35 at most (the structured-exploration paper reports about 10 on the real
+    # pouring task). 35 leaves room while failing a search that degrades into blind exploration
+    # (which exhausts the 60-execution budget).
+    assert np.mean(executions) <= 35
+
+
+def test_any_rollout_acceptance_accepts_exploratory_rollouts(gpr):
+    q = BETWEEN[0]
+    cfg = StructuredSearchConfig(threshold=0.9, max_executions=40, acceptance="any-rollout")
+    res = structured_search(TASK, gpr, q, config=cfg, seed=0, backend="serial")
+    assert res.accepted and res.acceptance == "any-rollout"
+    # Accepted at an exploratory rollout: not the last evaluation of step 1 or 5.
+    assert res.reward not in res.evaluation_rewards
+    assert TASK.execute(res.movement, q, seed=res.rollout_seed).reward == res.reward
+    with pytest.raises(ValueError, match="acceptance must be one of"):
+        StructuredSearchConfig(acceptance="first").validate()
+
+
+def test_a_jerky_movement_is_not_accepted(gpr):
+    """A movement that reaches the threshold but is jerkier than the database is refused."""
+    q = GRID[4]  # a demonstrated query: G(q) solves it at step 1
+    ok = structured_search(TASK, gpr, q, config=StructuredSearchConfig(threshold=0.5), seed=0, backend="serial")
+    assert ok.accepted and ok.executions == 1 and ok.shape_rejections == 0
+    strict = StructuredSearchConfig(threshold=0.5, jerk_tolerance=0.5 * ok.jerk / ok.jerk_limit, max_executions=6)
+    res = structured_search(TASK, gpr, q, config=strict, seed=0, backend="serial")
+    assert res.shape_rejections >= 1
+    assert not res.accepted or res.jerk <= res.jerk_limit
 
 
 def test_search_improves_on_generalization(lwr):

@@ -6,6 +6,7 @@ import argparse
 import json
 from pathlib import Path
 
+from kinpractice.commands.practice import add_sensor_option
 from kinpractice.experiments import EXPERIMENTS
 
 
@@ -28,6 +29,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="where rollouts run (default: process)")
     parser.add_argument("--workers", type=int, default=None, help="worker processes (default: all cores)")
     parser.add_argument("--json", action="store_true", help="print the result as JSON")
+    add_sensor_option(parser)
     parser.set_defaults(func=run)
 
 
@@ -38,7 +40,10 @@ def run(args: argparse.Namespace) -> int:
     from kinpractice.knowledge import KnowledgeBase
     from kinpractice.learn import fit_generalizer, make_backend
 
+    from kinpractice.commands.practice import apply_sensor_option
+
     experiment = get_experiment(args.task)
+    apply_sensor_option(experiment, args)
     if args.workers is not None and args.workers < 1:
         raise ValueError(f"--workers must be a positive integer, got {args.workers}")
     task = experiment.make_task()

@@ -48,6 +48,22 @@ def add_search_options(parser: argparse.ArgumentParser) -> None:
                         help="budget of task executions per new movement (default: the task's, 40)")
     parser.add_argument("--threshold", type=float, default=None, metavar="R",
                         help="accept a movement whose terminal reward R reaches this (default: the task's)")
+    parser.add_argument("--acceptance", choices=("paper", "any-rollout"), default=None,
+                        help="which executions may be accepted: the step-5 evaluation only, in the paper's order "
+                        "(default), or also an exploratory rollout that reaches the threshold")
+    add_sensor_option(parser)
+
+
+def add_sensor_option(parser: argparse.ArgumentParser) -> None:
+    """``--ideal``: the task's sensor noise and trial-to-trial variation switched off."""
+    parser.add_argument("--ideal", action="store_true",
+                        help="ideal sensors and identical trials (default: the task's noisy sensor and world models)")
+
+
+def apply_sensor_option(experiment, args: argparse.Namespace) -> None:
+    """Switch the experiment's task to ideal sensors when ``--ideal`` was given."""
+    if getattr(args, "ideal", False):
+        experiment.use_ideal_sensors()
 
 
 def search_config(experiment, args: argparse.Namespace):
@@ -57,6 +73,8 @@ def search_config(experiment, args: argparse.Namespace):
         overrides["max_executions"] = args.max_executions
     if args.threshold is not None:
         overrides["threshold"] = args.threshold
+    if getattr(args, "acceptance", None) is not None:
+        overrides["acceptance"] = args.acceptance
     cfg = experiment.search_config(**overrides)
     cfg.validate()
     return cfg
@@ -75,6 +93,7 @@ def run(args: argparse.Namespace, callback=None) -> int:
     from kinpractice.knowledge import KnowledgeBase
 
     experiment = get_experiment(args.task)
+    apply_sensor_option(experiment, args)
     cfg = search_config(experiment, args)
     check_workers(args)
     if args.add < 1:

@@ -89,10 +89,39 @@ class TaskExperiment(ABC):
     test_levels: ClassVar[tuple] = ((0.25, 0.5, 0.75), (0.25, 0.5, 0.75), (1 / 3, 2 / 3))
     quick_test_levels: ClassVar[tuple] = ((0.3, 0.7), (0.3, 0.7), (0.5,))
 
-    def test_queries(self, task, training_queries: np.ndarray, quick: bool = False) -> np.ndarray:
-        """Default test queries (n, m) situated between ``training_queries`` (seed A, Fig. 5)."""
+    #: Smallest distance of a test query from every training query, in query units normalized to
+    #: the task's query box (0.1: a tenth of the box's side).
+    test_min_distance: ClassVar[float] = 0.1
+
+    def test_queries(self, task, training_queries: np.ndarray, quick: bool = False, avoid=None) -> np.ndarray:
+        """Default test queries (n, m) situated between ``training_queries`` (seed A, Fig. 5).
+
+        The grid of :attr:`test_levels` inside the box of ``training_queries``,
+        without the points nearer than :attr:`test_min_distance` (normalized
+        to ``task.query_space``) to a training query or to a query in
+        ``avoid`` (e.g. the design points practice will add), so that no test
+        point is (almost) a training point. ValueError if none is left.
+        """
         lo, hi = np.min(training_queries, axis=0), np.max(training_queries, axis=0)
-        return in_between_queries(lo, hi, self.quick_test_levels if quick else self.test_levels)
+        grid = in_between_queries(lo, hi, self.quick_test_levels if quick else self.test_levels)
+        space = task.query_space
+        near = np.asarray(training_queries, dtype=float).reshape(-1, space.dim)
+        if avoid is not None and np.size(avoid):
+            near = np.vstack([near, np.asarray(avoid, dtype=float).reshape(-1, space.dim)])
+        distance = np.linalg.norm(space.normalize(grid)[:, None, :] - space.normalize(near)[None, :, :], axis=2)
+        keep = grid[np.min(distance, axis=1) >= self.test_min_distance]
+        if len(keep) == 0:
+            raise ValueError(f"every in-between test query lies within {self.test_min_distance} (normalized) of a "
+                             f"training query; use fewer new movements or more test levels")
+        return keep
+
+    def use_ideal_sensors(self) -> None:
+        """Make :meth:`make_task` build tasks with ideal sensors and identical trials (``--ideal``)."""
+        raise ValueError(f"task {self.name!r} has no sensor model to switch off (--ideal)")
+
+    def sensor_description(self, task) -> dict | None:
+        """The task's sensor model as plain values (for ``summary.json``), None when it has none."""
+        return None
 
     def metrics(self, outcome) -> dict[str, float]:
         """Task metrics of one rollout (keys of :attr:`metric_units`), from the sensor readings."""

@@ -210,6 +210,7 @@ def reproduce_seed_a(
     try:
         with KnowledgeBase(out / DATABASE_NAME, create=True) as kb:
             _check_same_reproduction(kb, task.name, out, n_new, method, seed, cfg)
+            _check_same_conditions(kb, task.name, out, experiment.sensor_description(task), cfg.acceptance)
             _log(f"[1/5] demonstrations of {task.name} into {out / DATABASE_NAME}", quiet)
             if demos_from is not None and kb.count(task.name, "demonstration") == 0:
                 with KnowledgeBase(demos_from, readonly=True) as src:
@@ -219,7 +220,11 @@ def reproduce_seed_a(
                 kb.add_many(copied)
             demo_ids = record_demonstrations(experiment, task, kb, seed=seed, quiet=quiet, backend=runner)
             demo_queries = kb.queries(task.name, "demonstration")
-            test_queries = experiment.test_queries(task, demo_queries, quick=quick)
+            # Test queries away from the demonstrations and from every point practice will add.
+            from kinpractice.learn.expansion import planned_design
+
+            design = planned_design(task, kb, n_new, seed, run=RUN)
+            test_queries = experiment.test_queries(task, demo_queries, quick=quick, avoid=design)
             _log(f"[2/5] generalization from {len(demo_ids)} demonstrations at {len(test_queries)} test queries",
                  quiet)
             before = _evaluate(experiment, task, kb, method, test_queries, seed, runner, f"{RUN}:evaluation:before",
@@ -247,6 +252,7 @@ def reproduce_seed_a(
         runner.close()
     summary = _summary(experiment, task, seed, method, quick, n_new, cfg, len(demo_ids), test_queries, before,
                        after, expansion, figures, time.perf_counter() - start)
+    summary["sensors"] = experiment.sensor_description(task)
     summary["other_generalizers"] = {
         m: {w: {"examples": r["examples"], "mean": r["mean"], "failures": r["failures"]} for w, r in ev.items()}
         for m, ev in others.items()}
@@ -266,6 +272,21 @@ def _check_same_reproduction(kb, task_name, out, n_new, method, seed, cfg) -> No
         raise ValueError(
             f"{out} holds a reproduction run with {recorded}; this one asks for {asked}. Rerun with the "
             "same options to continue it, or give another --out folder"
+        )
+
+
+def _check_same_conditions(kb, task_name, out, sensors, acceptance) -> None:
+    """Refuse to continue a report folder under another sensor model or acceptance mode."""
+    key = f"{RUN}:conditions:{task_name}"
+    asked = {"sensors": sensors, "acceptance": acceptance}
+    recorded = kb.get_state(key)
+    if recorded is None:
+        kb.set_state(key, asked)
+    elif recorded != asked:
+        raise ValueError(
+            f"{out} holds a reproduction run with sensors {(recorded.get('sensors') or {}).get('name')!r} and "
+            f"acceptance {recorded.get('acceptance')!r}; this one asks for {(sensors or {}).get('name')!r} and "
+            f"{acceptance!r}. Give another --out folder"
         )
 
 
@@ -301,7 +322,9 @@ def _summary(experiment, task, seed, method, quick, n_new, cfg, n_demos, test_qu
         "quick": bool(quick),
         "units": {"reward": "1", **experiment.metric_units},
         "sizes": {"demonstrations": n_demos, "new_query_points": int(n_new), "test_queries": len(test_queries)},
-        "search": {"threshold": cfg.threshold, "max_executions": cfg.max_executions, "n_rollouts": cfg.n_rollouts},
+        "search": {"threshold": cfg.threshold, "max_executions": cfg.max_executions, "n_rollouts": cfg.n_rollouts,
+                   "acceptance": cfg.acceptance, "jerk_tolerance": cfg.jerk_tolerance,
+                   "max_reference_rms_rad": cfg.max_reference_rms_rad},
         "before": {"examples": before["examples"], "mean": before["mean"], "failures": before["failures"]},
         "after": {"examples": after["examples"], "mean": after["mean"], "failures": after["failures"]},
         "expansion": {

@@ -46,10 +46,19 @@ class PouringExperiment(TaskExperiment):
         "spill_l": {"before": 0.03, "after": 0.0},
     }
 
+    #: The task's sensor model: "noisy" (default) or "ideal" (``--ideal``).
+    sensors = "noisy"
+
     def make_task(self):
         from kinpractice.tasks.pouring.task import PouringTask
 
-        return PouringTask()
+        return PouringTask(sensors=self.sensors)
+
+    def use_ideal_sensors(self) -> None:
+        self.sensors = "ideal"
+
+    def sensor_description(self, task) -> dict | None:
+        return task.sensor_model.describe()
 
     def demonstration_queries(self, task) -> np.ndarray:
         return task.corner_queries()

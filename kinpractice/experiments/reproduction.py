@@ -101,12 +101,13 @@ def seed_a_reproduction(experiment_name: str, help: str, n_new: int, n_new_quick
     def run(args: argparse.Namespace) -> int:
         import json
 
-        from kinpractice.commands.practice import check_workers, search_config
+        from kinpractice.commands.practice import apply_sensor_option, check_workers, search_config
         from kinpractice.experiments import get_experiment
         from kinpractice.experiments.console import stdout_to_stderr
         from kinpractice.experiments.pipeline import reproduce_seed_a
 
         experiment = get_experiment(experiment_name)
+        apply_sensor_option(experiment, args)
         cfg = search_config(experiment, args)
         check_workers(args)
         if args.demos is not None and not args.demos.is_file():

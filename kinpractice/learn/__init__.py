@@ -34,6 +34,9 @@ _EXPORTS = {
     "StructuredSearchConfig": "structured",
     "structured_search": "structured",
     "trajectory_costs": "structured",
+    "mean_squared_jerk": "structured",
+    "ACCEPTANCE_MODES": "structured",
+    "planned_design": "expansion",
 }
 
 __all__ = sorted(_EXPORTS)

@@ -43,6 +43,7 @@ __all__ = [
     "dmp_from_movement",
     "expand_database",
     "fit_generalizer",
+    "planned_design",
 ]
 
 #: Sources the generalizer learns from (roll-outs kept for other studies are not examples).
@@ -84,6 +85,20 @@ def design_queries(query_space, n_new: int, existing, seed: int, min_distance: f
             continue
         chosen.append(c)
     return query_space.denormalize(np.array(chosen).reshape(-1, m))
+
+
+def planned_design(task, kb: KnowledgeBase, n_new: int, seed: int, min_distance: float = 0.05,
+                   run: str = "expansion") -> np.ndarray:
+    """The design points an :func:`expand_database` run with these arguments practises (task units).
+
+    The stored design when the run has started, else the one it will draw
+    from the database's queries now; lets an experiment keep its test
+    queries away from the points that will be practised before practice.
+    """
+    state = kb.get_state(f"{run}:{task.name}")
+    if state is not None and "design" in state:
+        return np.array(state["design"], dtype=float).reshape(-1, task.query_space.dim)
+    return design_queries(task.query_space, n_new, kb.queries(task.name), seed, min_distance)
 
 
 @dataclass
@@ -256,6 +271,10 @@ def expand_database(
                 "accepted": bool(found.accepted),
                 "reward": float(found.reward),
                 "executions": int(found.executions),
+                "jerk": float(found.jerk),
+                "jerk_limit": float(found.jerk_limit),
+                "reference_rms_rad": float(found.reference_rms_rad),
+                "shape_rejections": int(found.shape_rejections),
             }
             state["history"] = state["history"] + [entry]
             stale = found.accepted

@@ -13,10 +13,19 @@ the search looks for a DMP that solves the task at ``q``:
    ``terminal_weight * (1 - R_k)`` at the last time step.
 5. Execute ``G(q*)`` with the learned offsets; continue with step 2.
 
-By default an exploratory rollout of step 3 that reaches the threshold also
-ends the search (``StructuredSearchConfig.accept_exploration_rollouts``; set
-it to False for the paper's literal order, where only steps 1 and 5 are
-checked).
+Acceptance follows the paper's order by default (``acceptance="paper"``):
+only the executions of steps 1 and 5 are checked, so what is accepted is the
+updated movement that step 5 executed. ``acceptance="any-rollout"`` also
+accepts the best exploratory rollout of step 3 when it reaches the
+threshold (fewer executions, but the accepted movement is a random
+perturbation, not the search's estimate).
+
+An accepted movement must also be similar to the database, as the paper
+asks of new movements: its mean squared jerk (:func:`mean_squared_jerk`) is
+at most ``jerk_tolerance`` times the largest of the generalizer's example
+movements, and its RMS joint distance to ``G(q)`` (the distance term of
+eq. 6) at most ``max_reference_rms_rad``. A movement that reaches the
+threshold but fails either check is not accepted and the search goes on.
 
 The search variables are offsets relative to the manifold of ``G``:
 ``M = G(q*) + [dw, dtau, dg]``, so that (as the paper intends) most of the
@@ -56,7 +65,11 @@ from kinpractice.learn.pi2 import PI2, phase_basis
 from kinpractice.learn.power import PoWER
 from kinpractice.primitives import DMP
 
-__all__ = ["StructuredSearchConfig", "SearchResult", "structured_search", "trajectory_costs"]
+__all__ = ["ACCEPTANCE_MODES", "StructuredSearchConfig", "SearchResult", "mean_squared_jerk", "structured_search",
+           "trajectory_costs"]
+
+#: How a search may accept a movement (see the module docstring).
+ACCEPTANCE_MODES = ("paper", "any-rollout")
 
 
 @dataclass
@@ -102,14 +115,32 @@ class StructuredSearchConfig:
         ``T``, time steps of PI^2's normalized time grid.
     min_duration : float
         Lower bound on ``tau`` of any rollout, seconds.
-    accept_exploration_rollouts : bool
-        Also accept an exploratory rollout of step 3 that reached the
-        threshold (the best one of the epoch), ending the search before step 5.
-        Every execution is a movement with a measured reward; one that solves
-        the task need not be re-tested as a different movement. False follows
-        the paper's steps literally (only the rewards of steps 1 and 5 are
-        checked). On the synthetic reaching task (GPR, 15 searches) True
-        needed 13 executions on average, False 20.
+    weight_noise_correlation : float
+        Correlation length of the weight exploration across neighbouring
+        basis functions, in basis functions (0: independent). Independent
+        offsets of neighbouring weights put bumps between the basis centres
+        (on the synthetic reaching task: 4-5 times the demonstrations'
+        squared jerk after one search); offsets correlated over ~2 basis
+        functions (Gaussian correlation) perturb the movement's shape
+        smoothly, and PI^2's update, a weighted average of the noise, stays
+        smooth too. Each offset keeps its standard deviation.
+    taper_start : bool
+        Scale the weight noise down on the basis functions active at the
+        movement's start (none on the first), so exploration adds no step to
+        the commanded acceleration when the robot starts from rest.
+    acceptance : {"paper", "any-rollout"}
+        "paper": only the executions of steps 1 and 5 can be accepted (the
+        paper's order: the updated movement is executed, and that is what is
+        accepted). "any-rollout": also the best exploratory rollout of
+        step 3 that reached the threshold, ending the search before step 5.
+        On the synthetic reaching task (GPR, 15 searches) "any-rollout"
+        needed 13 executions on average, "paper" 20.
+    jerk_tolerance : float or None
+        An accepted movement's mean squared jerk may be at most this times
+        the largest of the generalizer's examples (None: not checked).
+    max_reference_rms_rad : float or None
+        An accepted movement's RMS joint distance to ``G(q)`` on the
+        normalized time grid, radians, may be at most this (None: not checked).
     """
 
     threshold: float = 0.9
@@ -128,7 +159,11 @@ class StructuredSearchConfig:
     terminal_weight: float = 1.0
     n_steps: int = 50
     min_duration: float = 0.05
-    accept_exploration_rollouts: bool = True
+    weight_noise_correlation: float = 2.0
+    taper_start: bool = True
+    acceptance: str = "paper"
+    jerk_tolerance: float | None = 1.0
+    max_reference_rms_rad: float | None = 0.25
 
     def validate(self) -> None:
         if not (0.0 < self.threshold <= 1.0):
@@ -139,7 +174,7 @@ class StructuredSearchConfig:
             raise ValueError(f"n_rollouts must be an integer >= 2 (PI^2 compares rollouts), got {self.n_rollouts!r}")
         if int(self.n_steps) != self.n_steps or self.n_steps < 2:
             raise ValueError(f"n_steps must be an integer >= 2, got {self.n_steps!r}")
-        for name in ("duration_noise", "weight_noise", "kappa", "terminal_weight"):
+        for name in ("duration_noise", "weight_noise", "kappa", "terminal_weight", "weight_noise_correlation"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v >= 0):
                 raise ValueError(f"{name} must be a finite number >= 0, got {v!r}")
@@ -149,6 +184,12 @@ class StructuredSearchConfig:
                 raise ValueError(f"{name} must be finite and >= 0, got {getattr(self, name)!r}")
         if not (self.min_duration > 0):
             raise ValueError(f"min_duration must be positive seconds, got {self.min_duration!r}")
+        if self.acceptance not in ACCEPTANCE_MODES:
+            raise ValueError(f"acceptance must be one of {ACCEPTANCE_MODES}, got {self.acceptance!r}")
+        for name in ("jerk_tolerance", "max_reference_rms_rad"):
+            v = getattr(self, name)
+            if v is not None and not (np.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be None or a positive number, got {v!r}")
 
 
 @dataclass
@@ -182,6 +223,17 @@ class SearchResult:
         The run seed.
     rollout_seed : int
         Seed of the execution that gave ``outcome``.
+    acceptance : str
+        The acceptance mode the search ran with.
+    jerk : float
+        Squared jerk of ``movement`` on normalized time (rad^2, :func:`mean_squared_jerk`).
+    jerk_limit : float
+        The largest mean squared jerk it could be accepted with (inf when not checked).
+    reference_rms_rad : float
+        RMS joint distance of ``movement`` to ``G(query)``, radians.
+    shape_rejections : int
+        Executions that reached the threshold but were not accepted because
+        the movement was not similar to the database (jerk or distance).
     """
 
     accepted: bool
@@ -196,6 +248,41 @@ class SearchResult:
     epochs: int = 0
     seed: int = 0
     rollout_seed: int = 0
+    acceptance: str = "paper"
+    jerk: float = float("nan")
+    jerk_limit: float = float("inf")
+    reference_rms_rad: float = float("nan")
+    shape_rejections: int = 0
+
+
+#: Fraction of a movement's normalized time left out at its start by :func:`mean_squared_jerk`.
+JERK_SKIP_START = 0.05
+
+
+def mean_squared_jerk(dmp, dt: float = 0.005, skip_start: float = JERK_SKIP_START) -> float:
+    """Mean squared jerk of a DMP's trajectory on its normalized time ``s = t / tau``, rad^2.
+
+    ``1 / (1 - s0) * integral over s in [s0, 1] of ||d^3 y / ds^3||^2 ds``
+    (``d^3 y / ds^3 = tau^3 d^3 y / dt^3``): the duration is normalized away,
+    so a movement that is only faster or slower scores the same, and what is
+    left measures the shape. The jerk is taken by central differences of the
+    rollout's accelerations at step ``dt`` seconds. The first ``skip_start``
+    of the movement is left out: a DMP starts with a step in its commanded
+    acceleration (``f(0) + alpha (beta (g - y0))``) whose transient makes up
+    ~98 % of the whole integral for a fitted demonstration, and would hide
+    the kinks and bumps between the basis centres that exploring the
+    weights leaves in a movement.
+    """
+    if not (dt > 0):
+        raise ValueError(f"dt must be positive seconds, got {dt!r}")
+    if not (0.0 <= skip_start < 1.0):
+        raise ValueError(f"skip_start must be a fraction in [0, 1), got {skip_start!r}")
+    traj = dmp.rollout(dt, dmp.tau)
+    if len(traj.t) < 3:
+        raise ValueError(f"a movement of {dmp.tau} s gives fewer than 3 samples at dt = {dt} s")
+    jerk = np.gradient(np.asarray(traj.ydd, dtype=float), dt, axis=0)
+    keep = np.asarray(traj.t) >= skip_start * float(dmp.tau)
+    return float(np.mean(np.sum(jerk[keep] ** 2, axis=1)) * float(dmp.tau) ** 6)
 
 
 def trajectory_costs(y, yd, y_ref, dt, kappa: float, gamma) -> np.ndarray:
@@ -275,6 +362,19 @@ class _Layout:
         return np.concatenate([np.reshape(w, self.n_basis * self.dof), [float(tau)], np.reshape(g, self.dof)])
 
 
+def _noise_correlation_factor(n_basis: int, length: float) -> np.ndarray:
+    """``L`` with ``L L^T = C``, ``C_ij = exp(-(i - j)^2 / (2 length^2))`` (unit diagonal), shape (N, N)."""
+    if length == 0:
+        return np.eye(n_basis)
+    i = np.arange(n_basis)
+    corr = np.exp(-0.5 * ((i[:, None] - i[None, :]) / float(length)) ** 2)
+    # A Gaussian correlation matrix is positive definite but badly conditioned: a small jitter
+    # (then renormalized to unit variance) keeps the Cholesky factor real.
+    corr = corr + 1e-9 * np.eye(n_basis)
+    chol = np.linalg.cholesky(corr)
+    return chol / np.linalg.norm(chol, axis=1, keepdims=True)
+
+
 def _per_dim(value, n: int, name: str) -> np.ndarray:
     v = np.asarray(value, dtype=float)
     if v.ndim == 0:
@@ -352,6 +452,33 @@ def _search(task, gen, q_target, cfg, seed, runner, callback) -> SearchResult:
     rewards: list[float] = []
     evaluations: list[float] = []
     best: dict[str, Any] = {}
+    shape_rejections = [0]
+    if cfg.jerk_tolerance is None:
+        jerk_limit = float("inf")
+    else:
+        # The generalizer's examples are the database: demonstrations and movements accepted before.
+        jerk_limit = cfg.jerk_tolerance * max(
+            mean_squared_jerk(gen.to_dmp(p, y0)) for p, y0 in zip(gen.parameters_, gen.starts_))
+
+    def shape(movement, y_grid=None) -> tuple[float, float]:
+        """(mean squared jerk, RMS joint distance to G(q) in radians) of a movement."""
+        if y_grid is None:
+            y_grid = _grid_rollout(movement, cfg.n_steps)[0]
+        rms = float(np.sqrt(np.mean(np.sum((np.asarray(y_grid) - y_ref) ** 2, axis=1))))
+        return mean_squared_jerk(movement), rms
+
+    def similar(jerk: float, rms: float) -> bool:
+        return jerk <= jerk_limit and (cfg.max_reference_rms_rad is None or rms <= cfg.max_reference_rms_rad)
+
+    def accept(movement, outcome, q_found, job_seed, reward, y_grid=None) -> bool:
+        """Accept a movement that reached the threshold if it is similar to the database."""
+        jerk, rms = shape(movement, y_grid)
+        if not similar(jerk, rms):
+            shape_rejections[0] += 1
+            return False
+        best.update(reward=reward, movement=movement, outcome=outcome, query_found=q_found, seed=job_seed,
+                    jerk=jerk, reference_rms_rad=rms)
+        return True
 
     def record(movement, outcome, q_found, job_seed):
         r = float(outcome.reward)
@@ -359,10 +486,13 @@ def _search(task, gen, q_target, cfg, seed, runner, callback) -> SearchResult:
             raise ValueError(f"task {task.name!r} returned reward {r!r}; terminal rewards must be in [0, 1]")
         rewards.append(r)
         if not best or r > best["reward"]:
+            best.clear()
             best.update(reward=r, movement=movement, outcome=outcome, query_found=q_found, seed=job_seed)
         return r
 
     def result(accepted: bool, epochs: int) -> SearchResult:
+        if "jerk" not in best:
+            best["jerk"], best["reference_rms_rad"] = shape(best["movement"])
         return SearchResult(
             accepted=accepted,
             movement=best["movement"],
@@ -376,6 +506,11 @@ def _search(task, gen, q_target, cfg, seed, runner, callback) -> SearchResult:
             epochs=epochs,
             seed=seed,
             rollout_seed=best["seed"],
+            acceptance=cfg.acceptance,
+            jerk=float(best["jerk"]),
+            jerk_limit=float(jerk_limit),
+            reference_rms_rad=float(best["reference_rms_rad"]),
+            shape_rejections=int(shape_rejections[0]),
         )
 
     # Step 1.
@@ -397,7 +532,15 @@ def _search(task, gen, q_target, cfg, seed, runner, callback) -> SearchResult:
     pi2 = PI2(np.zeros((dof, layout.n_basis)), cfg.weight_noise * rms_w, psi, phase, rng=rng,
               h=cfg.pi2_h, decay=cfg.pi2_decay)
 
-    if r0 >= cfg.threshold:
+    corr_factor = _noise_correlation_factor(layout.n_basis, cfg.weight_noise_correlation)
+    # The forcing term at s = 0 is g_0^T w (normalized activations): an offset there is a step in
+    # the commanded acceleration while the robot is at rest, a jolt no demonstration has (on the
+    # synthetic reaching task it made 99 % of an explored movement's squared jerk). The weight
+    # noise is scaled by 1 - g_0[k] / max(g_0), zero on the basis function centred at the start.
+    g0 = psi[0] * phase[0] / np.sum(psi[0])
+    start_taper = 1.0 - g0 / np.max(g0) if cfg.taper_start else np.ones_like(g0)
+
+    if r0 >= cfg.threshold and accept(dmp0, out0, u_target, seed0, r0, y_ref):
         return result(True, 0)
 
     epoch = 0
@@ -412,7 +555,10 @@ def _search(task, gen, q_target, cfg, seed, runner, callback) -> SearchResult:
         # Step 3.
         thetas = np.array([power.ask() for _ in range(k)])
         thetas[:, :m] = np.clip(thetas[:, :m], 0.0, 1.0)
-        w_offsets = pi2.ask(k)
+        raw = pi2.ask(k)
+        # Correlate each rollout's weight noise across the basis functions, and taper it where
+        # the basis is active at the start (same draws).
+        w_offsets = pi2.theta[None] + ((raw - pi2.theta[None]) @ corr_factor.T) * start_taper
         base, _ = gen.predict_parameters(space.denormalize(thetas[:, :m]))
         bw, btau, bg = layout.split(base)
         taus = btau + thetas[:, m + dof]
@@ -439,9 +585,13 @@ def _search(task, gen, q_target, cfg, seed, runner, callback) -> SearchResult:
         costs[:, -1] += cfg.terminal_weight * (1.0 - rs)
         pi2.tell(w_offsets, costs)
 
-        if cfg.accept_exploration_rollouts and rs.max() >= cfg.threshold:
-            _notify(callback, epoch, rewards, best)
-            return result(True, epoch)
+        if cfg.acceptance == "any-rollout":
+            for i in np.argsort(-rs, kind="stable"):
+                if rs[i] < cfg.threshold:
+                    break
+                if accept(movements[i], outcomes[i], thetas[i, :m], jobs[i][2], float(rs[i]), ys[i]):
+                    _notify(callback, epoch, rewards, best)
+                    return result(True, epoch)
 
         # Step 5.
         mean = power.mean
@@ -456,9 +606,8 @@ def _search(task, gen, q_target, cfg, seed, runner, callback) -> SearchResult:
         evaluations.append(r_star)
         power.tell(np.concatenate([u_star, mean[m : m + dof], [tau_star - stau]]), r_star)
         _notify(callback, epoch, rewards, best)
-        if r_star >= cfg.threshold:
-            # The evaluated movement is the one accepted, even if an exploratory rollout scored higher.
-            best.update(reward=r_star, movement=dmp_star, outcome=out_star, query_found=u_star, seed=seed_star)
+        # The evaluated movement is the one accepted, even if an exploratory rollout scored higher.
+        if r_star >= cfg.threshold and accept(dmp_star, out_star, u_star, seed_star, r_star):
             return result(True, epoch)
 
 

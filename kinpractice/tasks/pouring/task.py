@@ -306,7 +306,7 @@ def record_demonstrations(task: PouringTask, queries, kb, seed: int = 0, progres
 def _run_record(args) -> int:
     from kinpractice.knowledge import KnowledgeBase
 
-    task = PouringTask()
+    task = PouringTask(sensors="ideal" if args.ideal else "noisy")
     queries = task.corner_queries() if args.queries is None else load_queries_file(args.queries, task)
     out = _check_output_path(args.out)
     with KnowledgeBase(out, create=True) as kb:
@@ -329,6 +329,7 @@ def register_record(subparsers) -> str:
                    help="JSON file with a list of [x, y, v] (m, m, l); default: the four corners x {0.3, 1.0} l")
     p.add_argument("--seed", type=int, default=0, help="seed of the first demonstration (default 0)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--ideal", action="store_true", help="ideal sensors and identical trials (default: noisy)")
     p.set_defaults(func=_run_record)
     return "pouring"
 
@@ -365,7 +366,7 @@ def render_pour(task: PouringTask, query, out, seed: int = 0, fps: float = 10.0,
 
 
 def _run_render(args) -> int:
-    task = PouringTask()
+    task = PouringTask(sensors="ideal" if args.ideal else "noisy")
     query = parse_query(args.query, task)
     out = _check_output_path(args.out, ".gif")
     if not (0 < args.fps <= 50):
@@ -383,6 +384,7 @@ def register_render(subparsers) -> str:
     p.add_argument("--out", required=True, help="output .gif file")
     p.add_argument("--seed", type=int, default=0, help="seed of the teacher (default 0)")
     p.add_argument("--fps", type=float, default=10.0, help="frames per second of the GIF (default 10)")
+    p.add_argument("--ideal", action="store_true", help="ideal sensors and identical trials (default: noisy)")
     p.set_defaults(func=_run_render)
     return "pouring"
 
