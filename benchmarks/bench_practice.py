@@ -56,7 +56,7 @@ from kinpractice.experiments.evaluation import evaluate_generalization
 from kinpractice.experiments.pipeline import fit_on_sources, record_demonstrations
 from kinpractice.experiments.practice import practice
 from kinpractice.knowledge import KnowledgeBase
-from kinpractice.learn import dmp_from_movement, make_backend, rollout_seed, structured_search
+from kinpractice.learn import dmp_from_movement, make_backend, planned_design, rollout_seed, structured_search
 
 N_GRID = 50
 
@@ -152,7 +152,9 @@ def one_seed(experiment, demos_db: Path, work: Path, seed: int, args, cfg, backe
     t0 = time.perf_counter()
     with KnowledgeBase(db) as kb:
         gen0, _ = fit_on_sources(args.method, kb, task.name, ("demonstration",))
-        test_queries = experiment.test_queries(task, kb.queries(task.name, "demonstration"), quick=args.quick)
+        design = planned_design(task, kb, args.add, seed, run="bench")
+        test_queries = experiment.test_queries(task, kb.queries(task.name, "demonstration"), quick=args.quick,
+                                               avoid=design)
         before = evaluate_generalization(task, gen0, test_queries, metrics=experiment.metrics, seed=seed,
                                          backend=backend)
         t1 = time.perf_counter()

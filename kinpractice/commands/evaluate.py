@@ -52,7 +52,9 @@ def run(args: argparse.Namespace) -> int:
         generalizer = fit_generalizer(make_generalizer(args.method), kb, task.name)
         n_examples = int(generalizer.queries_.shape[0])
         if queries is None:
-            queries = experiment.test_queries(task, kb.queries(task.name, "demonstration"), quick=args.quick)
+            # Away from every movement the generalizer was fitted to (demonstrated and practised).
+            queries = experiment.test_queries(task, kb.queries(task.name, "demonstration"), quick=args.quick,
+                                              avoid=kb.queries(task.name))
     with stdout_to_stderr(), make_backend(args.backend, args.workers) as backend:
         result = evaluate_generalization(task, generalizer, queries, metrics=experiment.metrics, seed=args.seed,
                                          backend=backend)
