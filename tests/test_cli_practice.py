@@ -148,3 +148,13 @@ def test_c_level_stdout_is_moved_to_stderr(capfd):
     out, err = capfd.readouterr()
     assert out == '{"clean": true}\n'
     assert "argv[0]=" in err and "python print" in err
+
+
+def test_ideal_on_a_task_without_sensor_model_exits_2(tmp_path, demo_db, capsys):
+    db = tmp_path / "d.db"
+    shutil.copy(demo_db, db)
+    assert main(["practice", "reach3", "--db", str(db), "--add", "1", "--backend", "serial", "--ideal"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "has no sensor model to switch off" in err[0]
+    with KnowledgeBase(db, readonly=True) as kb:
+        assert kb.count("reach3", "practice") == 0
