@@ -136,7 +136,9 @@ def test_demo_replay_lands_at_a_definite_spot_and_is_deterministic(task_and_demo
 def test_basket_at_the_landing_spot_is_a_hit(task_and_demo):
     task, demo = task_and_demo
     first = task.execute(demo.dmp, [0.95, 1.25], seed=0)  # basket far away: lands on the floor
-    assert first.measurements["hit"] == 0.0 and first.measurements["landing_z"] == pytest.approx(0.0, abs=1e-9)
+    # The touch is bisected to dt / 8 / 2^20 = 5e-10 s; at the ball's ~3-4 m/s vertical speed
+    # that is a few nanometres of height (1.5e-9 m measured): 5e-9 m.
+    assert first.measurements["hit"] == 0.0 and first.measurements["landing_z"] == pytest.approx(0.0, abs=5e-9)
     spot = [first.measurements["landing_x"], first.measurements["landing_y"]]
     out = task.execute(demo.dmp, task.query_for_target(spot), seed=0, reward="unsigned")
     m = out.measurements

@@ -97,6 +97,17 @@ class Arm:
         World orientation of torso_2_link, (w, x, y, z).
     q_init : array (7,), optional
         Initial joint angles (radians); :data:`Q_HOME` if None.
+    urdf_path : str or Path, optional
+        The arm's URDF; the derived left arm (:func:`kinpractice.sim.urdf.left_arm_urdf_path`)
+        if None. Another file must hold the same arm joints and links, with
+        whatever it adds distal of the gripper (e.g. a tool fixed to the hand).
+    merge_fixed_links : bool
+        Load with ``URDF_MERGE_FIXED_LINKS``: every link on a fixed joint becomes
+        part of its parent (the same rigid bodies, masses and inertias combined,
+        about half the links for the solver to step). The wrist F/T joint and the
+        gripper link are merged away then: ``ft_joint_index`` and
+        ``gripper_link_index`` are None and the F/T sensor, the physics-state
+        flange pose and :meth:`attach_tool` are unavailable.
 
     Attributes
     ----------
@@ -124,19 +135,21 @@ class Arm:
         base_position_m=(0.0, 0.0, 1.0),
         base_quat_wxyz=(1.0, 0.0, 0.0, 0.0),
         q_init=None,
+        urdf_path=None,
+        merge_fixed_links: bool = False,
     ):
         self.world = world
         c = world.client
         self._c = c
         self.base_position_m = np.asarray(base_position_m, dtype=float)
         self.base_quat_wxyz = np.asarray(base_quat_wxyz, dtype=float)
-        path = str(_urdf.left_arm_urdf_path())
+        path = str(_urdf.left_arm_urdf_path() if urdf_path is None else urdf_path)
         self.body_id = c.loadURDF(
             path,
             basePosition=self.base_position_m.tolist(),
             baseOrientation=xyzw_from_wxyz(self.base_quat_wxyz).tolist(),
             useFixedBase=True,
-            flags=c.URDF_USE_INERTIA_FROM_FILE,
+            flags=c.URDF_USE_INERTIA_FROM_FILE | (c.URDF_MERGE_FIXED_LINKS if merge_fixed_links else 0),
         )
         self._link_index: dict[str, int] = {}
         self._joint_index: dict[str, int] = {}
@@ -151,9 +164,10 @@ class Arm:
         self.upper = np.array([i[9] for i in infos])
         self.effort_limits = np.array([i[10] for i in infos])
         self.velocity_limits = np.array([i[11] for i in infos])
-        self.ft_joint_index = self._joint_index[_urdf.FT_JOINT]
-        self.gripper_link_index = self._link_index[_urdf.GRIPPER_LINK]
-        c.enableJointForceTorqueSensor(self.body_id, self.ft_joint_index, enableSensor=True)
+        self.ft_joint_index = self._joint_index.get(_urdf.FT_JOINT)
+        self.gripper_link_index = self._link_index.get(_urdf.GRIPPER_LINK)
+        if self.ft_joint_index is not None:
+            c.enableJointForceTorqueSensor(self.body_id, self.ft_joint_index, enableSensor=True)
         # No velocity-dependent damping beyond the URDF joint damping: the
         # F/T and guiding tests compare against the undamped dynamics.
         for j in range(-1, c.getNumJoints(self.body_id)):
@@ -195,6 +209,10 @@ class Arm:
         """(q in rad, qd in rad/s), each (7,)."""
         states = self._c.getJointStates(self.body_id, self.joint_indices)
         return np.array([s[0] for s in states]), np.array([s[1] for s in states])
+
+    def joint_torques(self) -> np.ndarray:
+        """Torques (N m, (7,)) the joint motors applied in the last step (pybullet's applied motor torque)."""
+        return np.array([s[3] for s in self._c.getJointStates(self.body_id, self.joint_indices)])
 
     def link_index(self, link_name: str) -> int:
         """pybullet link index of a link of the derived URDF (e.g. ``"wrist_left_ft_link"``)."""

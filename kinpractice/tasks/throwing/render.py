@@ -1,4 +1,4 @@
-"""Pictures of a throw: the arm (posed kinematically along its joint path), spoon, ball, basket -> GIF."""
+"""Pictures of a throw: the arm with its spoon (in the physics, as every throw), ball, basket -> GIF."""
 
 from __future__ import annotations
 
@@ -18,11 +18,10 @@ def render_throw(task, movement, query, out_path, seed: int = 0, fps: float = 20
                  height: int = 240) -> dict:
     """Execute one throw and write a GIF of it; returns the throw's measurements (plus ``frames``).
 
-    The arm is loaded only for the picture and posed by ``resetJointState`` at
-    every step (it is not part of the throw's physics; see ``ThrowingTask``).
+    The arm and its spoon are loaded with their visual shapes (a picture throw
+    builds a world of its own, see :func:`~kinpractice.tasks.throwing.scene.simulate_throw`).
     """
     from kinpractice.sim.camera import Camera
-    from kinpractice.sim.urdf import ARM_JOINTS, left_arm_urdf_path
     from kinpractice.tasks.throwing.arm_path import ARM_BASE_POSITION_M, plan_joint_path, spoon_chain
     from kinpractice.tasks.throwing.scene import simulate_throw
     from kinpractice.tasks.throwing.task import DEMO_Q_START
@@ -40,29 +39,17 @@ def render_throw(task, movement, query, out_path, seed: int = 0, fps: float = 20
     every = max(1, int(round(1.0 / (fps * dt))))
 
     def setup(c):
-        arm = c.loadURDF(str(left_arm_urdf_path()), basePosition=list(ARM_BASE_POSITION_M), useFixedBase=True,
-                         flags=0)
-        names = {c.getJointInfo(arm, j)[1].decode(): j for j in range(c.getNumJoints(arm))}
-        state["arm"], state["joints"] = arm, [names[n] for n in ARM_JOINTS]
-        for j in range(-1, c.getNumJoints(arm)):
-            c.setCollisionFilterGroupMask(arm, j, 0, 0)  # the picture's arm never touches the ball
         state["camera"] = Camera(_ClientWorld(c), eye_m=(0.6, 2.4, 1.4), target_m=(0.0, 0.2, 0.7),
                                  width=width, height=height)
-        pose(c, 0)
         frames.append(state["camera"].frame())
 
-    def pose(c, i):
-        q = path.q[min(i, len(path.q) - 1)]
-        for j, a in zip(state["joints"], q):
-            c.resetJointState(state["arm"], j, float(a))
-
     def on_step(c, i, t):
-        pose(c, i + 1)
         if i % every == 0:
             frames.append(state["camera"].frame())
 
     rec = simulate_throw(task.scene, path.positions_m, path.quats_wxyz, target, seed=seed, setup=setup,
-                         on_step=on_step, with_surface_bodies=True)
+                         on_step=on_step, with_surface_bodies=True, joint_path=(path.q, path.qd),
+                         arm_base_position_m=ARM_BASE_POSITION_M)
     Camera.save_gif(frames, Path(out_path), fps=fps)
     out = {"frames": len(frames), "landed": bool(rec.landed), "failure": rec.failure}
     if rec.landed:

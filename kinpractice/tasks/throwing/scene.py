@@ -103,6 +103,15 @@ class ThrowRecord:
     ``spoon_steps``: steps after it that pybullet simulated with the spoon (the rest
     of the recorded steps, ``len(t_s) - spoon_steps``, are the free ball's flight:
     integrated in numpy, or stepped by pybullet without the spoon in pictures).
+
+    A throw by the arm (``joint_path`` of :func:`simulate_throw`) also records, over
+    the ``arm_steps`` steps of the settling and the motion that pybullet simulated
+    with the arm: ``joint_positions_rad`` (arm_steps, 7) measured;
+    ``tracking_error_rad``, the largest joint error |q - q_planned|;
+    ``tracking_error_m``, the largest distance of the spoon frame (forward
+    kinematics of the measured joints) from the planned one; and
+    ``peak_torque_fraction``, the largest |applied motor torque| / URDF effort
+    (1.0: a motor saturated).
     """
 
     landed: bool
@@ -124,6 +133,10 @@ class ThrowRecord:
     tracking_error_m: float = 0.0
     settle_steps: int = 0
     spoon_steps: int = 0
+    tracking_error_rad: float = 0.0
+    peak_torque_fraction: float = 0.0
+    joint_positions_rad: np.ndarray | None = None
+    arm_steps: int = 0
 
 
 def _build_basket(client, basket: Basket, segments: int = 16) -> int:
@@ -180,6 +193,29 @@ def _clear_of_spoon(p, v, i_next: int, spoon_points: np.ndarray, ball_radius_m: 
     return bool(d.min() > clearance_m)
 
 
+def _arm_tracking(rec: ThrowRecord, states, arm_q, positions_m, effort_limits, n_settle: int,
+                  base_position_m) -> None:
+    """Fill the arm's tracking measurements of ``rec`` from the joint states read after every step.
+
+    Step k of the settling should be at the start sample, step k of the motion at
+    sample k + 1 (the motor target of that step).
+    """
+    from kinpractice.tasks.throwing.arm_path import default_spoon_chain, fk_batch, spoon_chain
+
+    q = np.array([[st[0] for st in row] for row in states], dtype=float)
+    tau = np.array([[st[3] for st in row] for row in states], dtype=float)
+    m = q.shape[0]
+    q_des = np.concatenate([np.broadcast_to(arm_q[0], (n_settle, 7)), arm_q[1:]])[:m]
+    p_des = np.concatenate([np.broadcast_to(positions_m[0], (n_settle, 3)), positions_m[1:]])[:m]
+    chain = spoon_chain(base_position_m) if tuple(base_position_m) != (0.0, 0.0, 1.0) else default_spoon_chain()
+    p = fk_batch(chain, q)[0]
+    rec.joint_positions_rad = q
+    rec.arm_steps = m
+    rec.tracking_error_rad = float(np.max(np.abs(q - q_des)))
+    rec.tracking_error_m = float(np.max(np.linalg.norm(p - p_des, axis=1)))
+    rec.peak_torque_fraction = float(np.max(np.abs(tau) / np.asarray(effort_limits)))
+
+
 def _check_tool_path(positions_m: np.ndarray, quats_wxyz: np.ndarray) -> str | None:
     if positions_m.ndim != 2 or positions_m.shape[1] != 3 or quats_wxyz.shape != (positions_m.shape[0], 4):
         return f"tool path must be (T, 3) positions and (T, 4) quaternions, got {positions_m.shape}, {quats_wxyz.shape}"
@@ -199,6 +235,9 @@ def simulate_throw(
     on_step: Callable[[object, int, float], None] | None = None,
     setup: Callable[[object], None] | None = None,
     with_surface_bodies: bool = False,
+    joint_path=None,
+    arm_base_position_m=(0.0, 0.0, 1.0),
+    full_physics: bool = False,
 ) -> ThrowRecord:
     """Drive the spoon along a tool path (one sample per step) and measure the ball.
 
@@ -221,6 +260,20 @@ def simulate_throw(
         could act, so the rollouts leave them out (two bodies fewer to build and step).
     on_step : callable(client, step_index, time_s), optional
         Called after every step of the motion and flight (rendering, arm display).
+    joint_path : (q, qd) arrays (T, 7), optional
+        The arm throws: the Talos arm holding the spoon
+        (:mod:`~kinpractice.tasks.throwing.arm_body`) is a body of the world and its
+        position controller follows this joint path (radians, rad/s, one sample per
+        step); ``positions_m, quats_wxyz`` are then the spoon path it plans
+        (forward kinematics of ``q``), which places the ball and bounds where the
+        spoon can be. None: the spoon alone on its holder follows the tool path.
+    arm_base_position_m : (3,)
+        World position of the arm's torso_2_link, metres.
+    full_physics : bool
+        Step everything in pybullet until the landing (no free flight in numpy,
+        the arm and spoon stay in the world); the tests compare it with the
+        default, which integrates the ball's flight in numpy once nothing can
+        touch it any more.
 
     Returns
     -------
@@ -241,17 +294,32 @@ def simulate_throw(
     basket = scene.basket_at(basket_xy_m) if basket_xy_m is not None else None
     g = np.array([0.0, 0.0, -9.81])
     scene.spoon.check_timestep(dt)
-    holder_q = holder_angles(quats_wxyz[0], positions_m, quats_wxyz)
-    if np.max(np.abs(holder_q[:, 4])) > 1.3:
-        return ThrowRecord(landed=False, failure="tool path tilts the spoon sideways by more than 1.3 rad "
-                                                 "from its start orientation (holder singularity)")
+    by_arm = joint_path is not None
+    if by_arm:
+        arm_q = np.asarray(joint_path[0], dtype=float)
+        arm_qd = np.asarray(joint_path[1], dtype=float)
+        if arm_q.shape != (positions_m.shape[0], 7) or arm_qd.shape != arm_q.shape:
+            return ThrowRecord(landed=False, failure=f"joint path must be ({positions_m.shape[0]}, 7) angles and "
+                                                     f"velocities, got {arm_q.shape}, {arm_qd.shape}")
+        holder_q = None
+    else:
+        holder_q = holder_angles(quats_wxyz[0], positions_m, quats_wxyz)
+        if np.max(np.abs(holder_q[:, 4])) > 1.3:
+            return ThrowRecord(landed=False, failure="tool path tilts the spoon sideways by more than 1.3 rad "
+                                                     "from its start orientation (holder singularity)")
     # Visual shapes only for pictures (a caller with setup/on_step may render); physics never uses them.
     visuals = with_surface_bodies or setup is not None or on_step is not None
-    # A throw without pictures keeps its spoon and ball for the next throw of the same
-    # scene and start orientation (the spoon's structure holds that orientation, R_ref):
-    # building them costs ~0.5 ms each (pybullet serialises every new body), resetting
-    # their state 0.05 ms, and the throw is the same to the last bit (tested).
-    reuse_key = None if visuals else (scene, quats_wxyz[0].tobytes())
+    # A throw without pictures keeps its bodies for the next throw of the same scene
+    # (and, for the holder spoon, start orientation: its structure holds it, R_ref; and
+    # for the arm, base position): building them costs ~0.5 ms for the spoon and ~10 ms
+    # for the arm (URDF parsing), resetting their state 0.05 ms, and the throw is the
+    # same to the last bit (tested).
+    if visuals:
+        reuse_key = None
+    elif by_arm:
+        reuse_key = (scene, "arm", tuple(float(v) for v in arm_base_position_m))
+    else:
+        reuse_key = (scene, quats_wxyz[0].tobytes())
     c = fresh_client(dt, scene.solver_iterations, for_pictures=visuals, reuse_key=reuse_key)
     # Ball at rest on the cup plate centre, nudged by the placement noise.
     s = scene.spoon
@@ -260,7 +328,7 @@ def simulate_throw(
     offset_s[:2] += rng.normal(0.0, scene.ball_placement_noise_m, size=2)
     rot0 = matrices_from_wxyz(quats_wxyz[0])
     ball_start = positions_m[0] + rot0 @ offset_s
-    holder_qd = np.gradient(holder_q, dt, axis=0)
+    holder_qd = np.gradient(holder_q, dt, axis=0) if not by_arm else None
     if c.kept is not None:
         spoon, ball = c.kept
         # Contacts (and their warm-start impulses) between ball and spoon live in
@@ -269,22 +337,35 @@ def simulate_throw(
         # without any, as in a new world; then put both at rest at the start.
         c.resetBasePositionAndOrientation(ball, [0.0, 0.0, -100.0], [0.0, 0.0, 0.0, 1.0])
         c.performCollisionDetection()
-        spoon.reset(holder_q[0])
+        spoon.reset(arm_q[0] if by_arm else holder_q[0])
         c.resetBasePositionAndOrientation(ball, ball_start.tolist(), [0.0, 0.0, 0.0, 1.0])
         c.resetBaseVelocity(ball, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0])
     else:
-        spoon = Spoon(c, scene.spoon, quats_wxyz[0], positions_m[0], quats_wxyz[0], dt, with_visuals=visuals,
-                      start_holder_q=holder_q[0])
+        if by_arm:
+            from kinpractice.tasks.throwing.arm_body import ArmWithSpoon
+
+            spoon = ArmWithSpoon.load(c, scene.spoon, dt, arm_base_position_m, arm_q[0], with_visuals=visuals)
+        else:
+            spoon = Spoon(c, scene.spoon, quats_wxyz[0], positions_m[0], quats_wxyz[0], dt, with_visuals=visuals,
+                          start_holder_q=holder_q[0])
         if with_surface_bodies:
+            from kinpractice.tasks.throwing.arm_body import SURFACE_GROUP, SURFACE_MASK
+
             plane = c.createCollisionShape(c.GEOM_PLANE)
-            c.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=plane)
+            surfaces = [c.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=plane)]
             if basket is not None:
-                _build_basket(c, basket)
+                surfaces.append(_build_basket(c, basket))
+            for body in surfaces if by_arm else ():
+                c.setCollisionFilterGroupMask(body, -1, SURFACE_GROUP, SURFACE_MASK)
         ball_col = c.cached_shape(("ball", r), lambda: c.createCollisionShape(c.GEOM_SPHERE, radius=r))
         ball_vis = c.createVisualShape(c.GEOM_SPHERE, radius=r, rgbaColor=[0.9, 0.2, 0.1, 1]) if visuals else -1
         ball = c.createMultiBody(scene.ball_mass_kg, ball_col, ball_vis, basePosition=ball_start.tolist())
         c.changeDynamics(ball, -1, linearDamping=0.0, angularDamping=0.0, lateralFriction=scene.ball_friction,
                          restitution=0.0, rollingFriction=0.0, spinningFriction=0.0)
+        if by_arm:
+            from kinpractice.tasks.throwing.arm_body import BALL_GROUP, BALL_MASK
+
+            c.setCollisionFilterGroupMask(ball, -1, BALL_GROUP, BALL_MASK)
     # Kept only if the throw ends in a finite state (set below); else the next one empties the world.
     c.kept = c.kept_key = None
     if setup is not None:
@@ -304,8 +385,21 @@ def simulate_throw(
     contacts = pb.getContactPoints
     torque = pb.TORQUE_CONTROL
     sid = spoon.body_id
-    holder_joints, position_control = HOLDER_JOINTS, spoon.position_control
-    forces, kp, kd = spoon.motor_forces, spoon.motor_position_gains, spoon.motor_velocity_gains
+    if by_arm:
+        # The arm's position controller (Arm.track's motor commands, efforts capped at the URDF's).
+        arm = spoon.arm
+        holder_joints, position_control = spoon.joint_indices, pb.POSITION_CONTROL
+        forces = spoon.effort_limits.tolist()
+        kp, kd = [arm.position_gain] * 7, [arm.velocity_gain] * 7
+        hinge_joint = spoon.hinge_joint
+        drive_q, drive_qd = arm_q, arm_qd
+        get_states = pb.getJointStates
+        arm_states = []
+    else:
+        holder_joints, position_control = HOLDER_JOINTS, spoon.position_control
+        forces, kp, kd = spoon.motor_forces, spoon.motor_position_gains, spoon.motor_velocity_gains
+        hinge_joint = CUP_LINK
+        drive_q, drive_qd = holder_q, holder_qd
     elastic = s.elastic
     k = s.stiffness_nm_per_rad
     c_hinge = s.damping_nms_per_rad
@@ -313,20 +407,22 @@ def simulate_throw(
     # Settle: hold the start pose with a critically damped hinge. The holder's motor
     # targets persist in pybullet until they are set again, so they are set once.
     c_settle = max(2.0 * np.sqrt(k * s.hinge_inertia_kg_m2), s.damping_nms_per_rad)
-    zero = [0.0] * 6
-    set_motors(sid, holder_joints, position_control, targetPositions=holder_q[0].tolist(), targetVelocities=zero,
+    zero = [0.0] * len(holder_joints)
+    set_motors(sid, holder_joints, position_control, targetPositions=drive_q[0].tolist(), targetVelocities=zero,
                forces=forces, positionGains=kp, velocityGains=kd, physicsClientId=cid)
     n_settle = int(round(scene.settle_s / dt))
     for _ in range(n_settle):
         if elastic:
-            phi, dphi = get_joint(sid, CUP_LINK, cid)[:2]
-            set_motor(sid, CUP_LINK, torque, force=-k * (phi - phi0) - c_settle * dphi, physicsClientId=cid)
+            phi, dphi = get_joint(sid, hinge_joint, cid)[:2]
+            set_motor(sid, hinge_joint, torque, force=-k * (phi - phi0) - c_settle * dphi, physicsClientId=cid)
         step(cid)
+        if by_arm:
+            arm_states.append(get_states(sid, holder_joints, cid))
     n_motion = positions_m.shape[0]
     half = 0.5 * s.handle_length_m
     n_max = n_motion + int(round(scene.max_flight_s / dt))
-    targets_q = holder_q.tolist()
-    targets_qd = holder_qd.tolist()
+    targets_q = drive_q.tolist()
+    targets_qd = drive_qd.tolist()
     ball_p, ball_v, hinge = [], [], []
     last_contact = -1
     landing = None
@@ -397,17 +493,19 @@ def simulate_throw(
         elif i + 1 == n_motion:
             set_motors(sid, holder_joints, position_control, targetPositions=targets_q[-1], targetVelocities=zero,
                        forces=forces, positionGains=kp, velocityGains=kd, physicsClientId=cid)
-        if i == release_check_step:
+        if i == release_check_step and not by_arm:
             # How well the holder reproduces the tool path: its pose at this step.
             tracking = float(np.linalg.norm(spoon.tool_pose()[0] - positions_m[i]))
         if elastic:
             # The hinge spring-damper of Spoon.apply_spring, inlined.
-            phi, dphi = get_joint(sid, CUP_LINK, cid)[:2]
-            set_motor(sid, CUP_LINK, torque, force=-k * (phi - phi0) - c_hinge * dphi, physicsClientId=cid)
+            phi, dphi = get_joint(sid, hinge_joint, cid)[:2]
+            set_motor(sid, hinge_joint, torque, force=-k * (phi - phi0) - c_hinge * dphi, physicsClientId=cid)
             hinge.append(phi)
         else:
             hinge.append(0.0)
         step(cid)
+        if by_arm and i + 1 < n_motion:
+            arm_states.append(get_states(sid, holder_joints, cid))
         p = get_pose(ball, cid)[0]
         ball_p.append(p)
         ball_v.append(get_vel(ball, cid)[0])
@@ -415,14 +513,28 @@ def simulate_throw(
             on_step(c, i, (i + 1) * dt)
         if contacts(ball, sid, physicsClientId=cid):
             last_contact = i
-        elif last_contact >= 0 and i > last_contact + 10 and (i - last_contact) % 5 == 1:
+        elif (last_contact >= 0 and i > last_contact + 10 and (i - last_contact) % 5 == 1 and not full_physics
+              and (not by_arm or i + 2 >= n_motion)):
             # The ball has been free for 10 steps. If its free-flight parabola to the floor
             # stays clear of the spoon's commanded path, the spoon cannot touch it again:
-            # the rest is the flight of a lone free body (phase 2).
+            # the rest is the flight of a lone free body (phase 2). The arm is simulated
+            # to the end of its motion (its tracking is measured over all of it); after
+            # that it holds still, and the ball must clear its forearm too.
             if spoon_points is None:
                 points_s = np.array([[0.0, 0.0, 0.0], [half, 0.0, 0.0], offset_s - np.array([0.0, 0.0, r])])
                 spoon_points = positions_m[:, None, :] + np.einsum("tij,kj->tki", matrices_from_wxyz(quats_wxyz),
                                                                    points_s)
+                if by_arm:
+                    from kinpractice.tasks.throwing.arm_path import default_spoon_chain, spoon_chain
+
+                    chain = spoon_chain(arm_base_position_m) if tuple(arm_base_position_m) != (0.0, 0.0, 1.0) \
+                        else default_spoon_chain()
+                    frames = chain.joint_frames(arm_q[-1])
+                    # Elbow, wrist and the middle of the forearm, in the final (held) pose.
+                    elbow, wrist = frames[3, :3, 3], frames[5, :3, 3]
+                    arm_points = np.stack([elbow, 0.5 * (elbow + wrist), wrist])
+                    spoon_points = np.concatenate(
+                        [spoon_points, np.broadcast_to(arm_points, (spoon_points.shape[0], 3, 3))], axis=1)
             if _clear_of_spoon(p, ball_v[-1], i + 1, spoon_points, r, g, dt):
                 if visuals:  # pybullet steps the rest of the flight: without the spoon, cheaper
                     c.removeBody(sid)
@@ -477,6 +589,8 @@ def simulate_throw(
     rec.hinge_angle_rad = np.asarray(hinge)
     if tracking is not None:
         rec.tracking_error_m = tracking
+    if by_arm and arm_states:
+        _arm_tracking(rec, arm_states, arm_q, positions_m, spoon.effort_limits, n_settle, arm_base_position_m)
     if failure is None and not np.all(np.isfinite(rec.ball_velocities_m_s)):
         failure = rec.failure = "ball state became NaN"
     if failure is None and 0 <= last_contact < n - 1:

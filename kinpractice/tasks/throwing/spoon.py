@@ -326,3 +326,87 @@ class Spoon:
         rot = np.asarray(self.client.getMatrixFromQuaternion(orn)).reshape(3, 3)
         hx, _, hz = self.spec.cup_half_extents_m
         return pos + rot @ np.array([hx, 0.0, hz])
+
+
+# ---------------------------------------------------------------------------- the spoon in the hand
+#: Names of the spoon's links and joints when it is part of the arm's URDF (:func:`arm_with_spoon_urdf_text`).
+SPOON_GRIP_JOINT = "spoon_grip_joint"
+SPOON_HANDLE_LINK = "spoon_handle_link"
+SPOON_HINGE_JOINT = "spoon_hinge_joint"
+SPOON_CUP_LINK = "spoon_cup_link"
+
+
+def _origin_xml(t: np.ndarray) -> str:
+    """``<origin>`` of a 4x4 transform (URDF rpy: R = Rz(yaw) Ry(pitch) Rx(roll)).
+
+    At pitch = +-pi/2 (the spoon's grip is one) only yaw -+ roll is defined: roll is
+    set to 0 and the yaw taken from the remaining entries.
+    """
+    r = np.asarray(t, dtype=float)[:3, :3]
+    pitch = float(np.arctan2(-r[2, 0], np.hypot(r[0, 0], r[1, 0])))
+    if np.hypot(r[0, 0], r[1, 0]) > 1e-9:
+        roll, yaw = float(np.arctan2(r[2, 1], r[2, 2])), float(np.arctan2(r[1, 0], r[0, 0]))
+    else:
+        roll, yaw = 0.0, float(np.arctan2(-r[0, 1], r[1, 1]))
+    rpy = (roll, pitch, yaw)
+    cr, sr, cp, sp, cy, sy = np.cos(roll), np.sin(roll), np.cos(pitch), np.sin(pitch), np.cos(yaw), np.sin(yaw)
+    back = np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+                     [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+                     [-sp, cp * sr, cp * cr]])
+    if not np.allclose(back, r, atol=1e-12):
+        raise ValueError(f"not a rotation matrix: {r.tolist()}")
+    xyz = " ".join(repr(float(v)) for v in t[:3, 3])
+    return f'<origin xyz="{xyz}" rpy="{" ".join(repr(float(v)) for v in rpy)}"/>'
+
+
+def _box_xml(tag: str, centre_m, size_m) -> str:
+    xyz = " ".join(repr(float(v)) for v in centre_m)
+    size = " ".join(repr(float(v)) for v in size_m)
+    return f'<{tag}><origin xyz="{xyz}" rpy="0 0 0"/><geometry><box size="{size}"/></geometry></{tag}>'
+
+
+def _inertial_xml(mass_kg: float, com_m, diag_kg_m2) -> str:
+    xyz = " ".join(repr(float(v)) for v in com_m)
+    ixx, iyy, izz = (repr(float(v)) for v in diag_kg_m2)
+    return (f'<inertial><origin xyz="{xyz}" rpy="0 0 0"/><mass value="{float(mass_kg)!r}"/>'
+            f'<inertia ixx="{ixx}" ixy="0" ixz="0" iyy="{iyy}" iyz="0" izz="{izz}"/></inertial>')
+
+
+def spoon_links_xml(spec: SpoonSpec, parent_link: str, spoon_in_parent: np.ndarray, with_visuals: bool) -> str:
+    """URDF links and joints of the spoon held by ``parent_link`` (the spoon frame S at ``spoon_in_parent``).
+
+    The handle is rigidly fixed to the hand (a fixed joint); the cup hangs on
+    the hinge about y_S (``continuous``, no limits, zero URDF damping: the
+    spring-damper is the torque of the hinge applied every step, see the module
+    docstring). Geometry, masses and inertias are those of the holder spoon
+    (:class:`Spoon`), so the two carry the ball alike.
+    """
+    s = spec
+    hx, hy, hz = s.cup_half_extents_m
+    half_len = 0.5 * s.handle_length_m
+    l, m = s.handle_length_m, s.handle_mass_kg
+    handle_diag = (m * (0.02**2 + 0.01**2) / 12, m * (l**2 + 0.01**2) / 12, m * (l**2 + 0.02**2) / 12)
+    lip_h, lip_t = 0.5 * s.lip_height_m, 0.002
+    z_lip = hz + lip_h
+    boxes = [([hx, 0, 0], [hx, hy, hz]), ([lip_t, 0, z_lip], [lip_t, hy, lip_h]),
+             ([2 * hx - lip_t, 0, z_lip], [lip_t, hy, lip_h]), ([hx, hy - lip_t, z_lip], [hx, lip_t, lip_h]),
+             ([hx, -(hy - lip_t), z_lip], [hx, lip_t, lip_h])]
+    handle_box = ([half_len, 0.0, 0.0], [half_len, 0.01, 0.005])
+    tags = ("collision", "visual") if with_visuals else ("collision",)
+
+    def geoms(pairs):
+        return "".join(_box_xml(tag, c, 2.0 * np.asarray(h)) for tag in tags for c, h in pairs)
+
+    hinge_type = "continuous" if s.elastic else "fixed"
+    hinge_axis = '<axis xyz="0 1 0"/><dynamics damping="0" friction="0"/>' if s.elastic else ""
+    hinge = np.eye(4)
+    hinge[0, 3] = s.handle_length_m
+    return (
+        f'<link name="{SPOON_HANDLE_LINK}">{_inertial_xml(m, [half_len, 0, 0], handle_diag)}{geoms([handle_box])}</link>'
+        f'<joint name="{SPOON_GRIP_JOINT}" type="fixed"><parent link="{parent_link}"/>'
+        f'<child link="{SPOON_HANDLE_LINK}"/>{_origin_xml(np.asarray(spoon_in_parent, dtype=float))}</joint>'
+        f'<link name="{SPOON_CUP_LINK}">{_inertial_xml(s.cup_mass_kg, s.cup_com_m, s.cup_inertia_diag)}'
+        f'{geoms(boxes)}</link>'
+        f'<joint name="{SPOON_HINGE_JOINT}" type="{hinge_type}"><parent link="{SPOON_HANDLE_LINK}"/>'
+        f'<child link="{SPOON_CUP_LINK}"/>{_origin_xml(hinge)}{hinge_axis}</joint>'
+    )

@@ -1,4 +1,4 @@
-"""The throwing task (issue 5; seed B): a Talos left arm throws a ball with an elastic spoon.
+"""The throwing task: a Talos left arm throws a ball with an elastic spoon.
 
 Pipeline of one rollout (:meth:`ThrowingTask.execute`):
 
@@ -7,19 +7,15 @@ Pipeline of one rollout (:meth:`ThrowingTask.execute`):
    (:func:`~kinpractice.tasks.throwing.arm_path.plan_joint_path`: IK at 30 Hz,
    shape-preserving cubic between the IK samples, joint position and velocity
    limits of the URDF);
-3. forward kinematics of that joint path gives the spoon pose the arm
-   produces; the spoon (on its holder, :mod:`~kinpractice.tasks.throwing.spoon`)
-   follows it in a fresh (or reset, bit-identical) pybullet world with the ball; floor and basket are
-   exact surfaces of the landing test
-   (:func:`~kinpractice.tasks.throwing.scene.simulate_throw`);
+3. the Talos arm holding the elastic spoon (:mod:`~kinpractice.tasks.throwing.arm_body`)
+   is a body of a fresh (or reset, bit-identical) pybullet world with the ball;
+   its position controller follows the joint path with the URDF's effort limits
+   (:func:`~kinpractice.tasks.throwing.scene.simulate_throw`); floor and basket
+   are exact surfaces of the landing test;
 4. release and landing are measured and the reward of the chosen system is
-   computed (:mod:`~kinpractice.tasks.throwing.rewards`).
-
-The arm itself is not a body of the physics world during a rollout: its
-joints are position-commanded along a planned path (they would track it) and
-it never touches the ball, so only the spoon it holds is simulated (minimal
-bodies; the picture of :func:`~kinpractice.tasks.throwing.render.render_throw`
-shows the arm, kinematically posed).
+   computed (:mod:`~kinpractice.tasks.throwing.rewards`). A throw the arm cannot
+   track (joint error above ``max_tracking_error_rad``) failed; every throw
+   records its largest tracking error and its peak torque / effort.
 
 Query: the basket centre on the floor as distance (m) and angle (rad) from
 the point below the torso origin, angle 0 straight ahead (+x), positive to
@@ -34,7 +30,7 @@ import numpy as np
 
 from kinpractice.tasks.base import Outcome, QuerySpace
 from kinpractice.tasks.throwing import rewards as _rewards
-from kinpractice.tasks.throwing.arm_path import default_spoon_chain, plan_joint_path
+from kinpractice.tasks.throwing.arm_path import ARM_BASE_POSITION_M, default_spoon_chain, plan_joint_path
 from kinpractice.tasks.throwing.scene import SceneSpec, ThrowRecord, simulate_throw
 
 #: Joint angles (rad) at the start of the demonstrated throw: upper arm hanging and
@@ -42,8 +38,10 @@ from kinpractice.tasks.throwing.scene import SceneSpec, ThrowRecord, simulate_th
 DEMO_Q_START = np.array([-0.5, 0.1, -2.35, -1.4, 0.0, 0.0, 0.0])
 #: ... and at its end: the elbow flexed, forearm and spoon pointing up and back.
 DEMO_Q_END = np.array([-0.5, 0.1, -2.35, -2.25, 0.0, 0.0, 0.0])
-#: Duration of the demonstrated flick, seconds, and the still hold after it.
-DEMO_FLICK_S = 0.45
+#: Duration of the demonstrated flick, seconds, and the still hold after it. The arm's
+#: elbow motor (17.9 N m) saturates in the flick: at 0.45 s the arm lags its path by
+#: 0.11 rad, at 0.50 s by 0.048 rad, at 0.525 s (126 steps) by 0.025 rad.
+DEMO_FLICK_S = 0.525
 DEMO_HOLD_S = 0.25
 
 
@@ -66,6 +64,10 @@ class ThrowingTask:
         IK samples per second of the tool path.
     velocity_margin : float
         Fraction of the URDF joint velocity limits a throw may use.
+    max_tracking_error_rad : float
+        A throw whose arm lags its planned joint path by more than this (any
+        joint, any step of the settling and the motion) failed: the arm cannot
+        execute it (its motors saturate at the URDF efforts).
     """
 
     scene: SceneSpec = field(default_factory=SceneSpec)
@@ -73,6 +75,7 @@ class ThrowingTask:
     angle_range_rad: tuple[float, float] = (0.2, 1.3)
     ik_rate_hz: float = 30.0
     velocity_margin: float = 1.0
+    max_tracking_error_rad: float = 0.05
     name: str = "throwing"
 
     def __post_init__(self) -> None:
@@ -151,8 +154,13 @@ class ThrowingTask:
         return float(DEMO_FLICK_S + DEMO_HOLD_S)
 
     def execute_path(self, t_s, positions_m, quats_wxyz, target_xy_m, seed: int = 0, reward: str = "exact",
-                     q_start=None) -> Outcome:
-        """Throw along a spoon-frame path given as samples at the simulation step."""
+                     q_start=None, full_physics: bool = False) -> Outcome:
+        """Throw along a spoon-frame path given as samples at the simulation step.
+
+        ``full_physics``: pybullet steps the arm, spoon and ball to the landing (see
+        :func:`~kinpractice.tasks.throwing.scene.simulate_throw`; the same landing as
+        the default to rounding, tested).
+        """
         chain = default_spoon_chain()
         q0 = DEMO_Q_START if q_start is None else np.asarray(q_start, dtype=float)
         try:
@@ -163,7 +171,9 @@ class ThrowingTask:
             return self._failed(target_xy_m, f"joint path planning failed: {exc}")
         if path.failure is not None:
             return self._failed(target_xy_m, path.failure)
-        rec = simulate_throw(self.scene, path.positions_m, path.quats_wxyz, target_xy_m, seed=seed)
+        rec = simulate_throw(self.scene, path.positions_m, path.quats_wxyz, target_xy_m, seed=seed,
+                             joint_path=(path.q, path.qd), arm_base_position_m=ARM_BASE_POSITION_M,
+                             full_physics=full_physics)
         return self._outcome(rec, path, target_xy_m, reward)
 
     # ------------------------------------------------------------------ outcomes
@@ -176,6 +186,8 @@ class ThrowingTask:
         traj = {
             "t": rec.t_s,
             "q": path.q[1:n + 1] if path.q is not None else np.zeros((0, 7)),
+        "q_measured": (rec.joint_positions_rad[rec.settle_steps:] if rec.joint_positions_rad is not None
+                       else np.zeros((0, 7))),
             "qd": path.qd[1:n + 1] if path.qd is not None else np.zeros((0, 7)),
             "tool_pos": rec.tool_positions_m,
             "tool_quat": rec.tool_quats_wxyz,
@@ -184,7 +196,14 @@ class ThrowingTask:
         }
         meas = {"target_x": float(target_xy_m[0]), "target_y": float(target_xy_m[1]),
                 "tracking_error_m": rec.tracking_error_m,
+                "tracking_error_rad": rec.tracking_error_rad,
+                "peak_torque_fraction": rec.peak_torque_fraction,
                 "ik_position_error_m": path.ik_position_error_m}
+        if rec.tracking_error_rad > self.max_tracking_error_rad:
+            return Outcome(reward=0.0, measurements=meas, trajectory=traj, failure=(
+                f"the arm cannot track the joint path: tracking error {rec.tracking_error_rad:.3f} rad "
+                f"(spoon {rec.tracking_error_m * 1000:.0f} mm) > {self.max_tracking_error_rad:g} rad, "
+                f"peak torque {rec.peak_torque_fraction:.2f} of the URDF effort"))
         if not rec.landed:
             return Outcome(reward=0.0, measurements=meas, trajectory=traj, failure=rec.failure)
         landing = rec.landing_centre_m
