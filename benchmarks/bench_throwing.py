@@ -6,24 +6,26 @@ CPU time (``time.process_time``: what one core spends; the machine is shared,
 so this is the fair "one core" measure) and in wall time.
 
 ``throw``: :meth:`ThrowingTask.execute` as a learning run calls it, one throw
-after another in one process (each keeps its spoon and ball for the next throw
-of the same start orientation, see :func:`~kinpractice.tasks.throwing.scene.simulate_throw`).
-``throw_new_world``: the same throw after the world was emptied (spoon and ball
-built anew, as for a learning run's first throw or when every throw starts in
-another orientation); the benchmark checks that both give the same measurements.
+after another in one process: the Talos arm holding the elastic spoon and the
+ball are bodies of the physics (the arm's position controller at the URDF
+efforts); each throw keeps the arm and ball for the next one, reset to rest
+(see :func:`~kinpractice.tasks.throwing.scene.simulate_throw`), and the ball's
+flight is integrated in numpy once nothing can touch it.
+``throw_new_world``: the same throw after the world was emptied (arm and ball
+built anew, as for a learning run's first throw); the benchmark checks that
+both give the same measurements.
 
-Baseline in the same run (``bare_pybullet_loop``): plain pybullet stepping of
-the same throw -- the same bodies (spoon on its holder, ball) in a freshly
-reset client of its own, stepped the same number of times (the spoon present
-for as many steps as in the throw, then removed, and the ball's free flight
-stepped by pybullet, where the throw integrates it in numpy), with nothing but
-``stepSimulation`` and the spoon's commands in the loop (no read-back, no world
+Baseline in the same run (``bare_pybullet_loop``): bare pybullet stepping of
+the same scene -- the same arm-with-spoon URDF and ball in a freshly reset
+client of its own, every step of the throw (settling, motion, the flight to the
+landing) stepped by pybullet, with nothing in the loop but ``stepSimulation``,
+the arm's motor commands and the hinge spring (no read-back, no world
 building, no IK, no DMP). ``throw_over_bare_cpu`` says how far the whole task is
-above that loop. ``parts_cpu_ms`` splits a throw into DMP rollout, joint path
-(IK, spline, limits, forward kinematics) and physics (world reset + stepping +
-measuring).
+above that loop (below 1: the numpy flight saves more than the task adds).
+``parts_cpu_ms`` splits a throw into DMP rollout, joint path (IK, spline,
+limits, forward kinematics) and physics (world reset + stepping + measuring).
 
-Target (issue 5): at least 50x faster than real time on one core.
+Target: at least 50x faster than real time on one core.
 
 Run: ``python benchmarks/bench_throwing.py [--repeats 20]``.
 """
@@ -37,8 +39,7 @@ import pybullet
 
 from kinpractice.tasks.throwing import ThrowingTask, simulate_throw
 from kinpractice.tasks.throwing._session import fresh_client
-from kinpractice.tasks.throwing.arm_path import default_spoon_chain, plan_joint_path
-from kinpractice.tasks.throwing.spoon import Spoon
+from kinpractice.tasks.throwing.arm_path import ARM_BASE_POSITION_M, default_spoon_chain, plan_joint_path
 from kinpractice.tasks.throwing.task import DEMO_Q_START
 
 
@@ -80,7 +81,8 @@ def parts(task, dmp, target_xy, repeats: int, first_seed: int = 0):
                                np.asarray(traj.quaternions), DEMO_Q_START, ik_rate_hz=task.ik_rate_hz,
                                velocity_margin=task.velocity_margin)
         c2 = time.process_time()
-        rec = simulate_throw(task.scene, path.positions_m, path.quats_wxyz, target_xy, seed=seed)
+        rec = simulate_throw(task.scene, path.positions_m, path.quats_wxyz, target_xy, seed=seed,
+                             joint_path=(path.q, path.qd), arm_base_position_m=ARM_BASE_POSITION_M)
         c3 = time.process_time()
         t_roll.append(c1 - c0)
         t_plan.append(c2 - c1)
@@ -110,62 +112,79 @@ def _bare_client(dt: float, solver_iterations: int):
 
 
 def bare_loop(task, path, rec, seed: int, repeats: int = 1):
-    """The same physics as the throw with nothing but what drives it (see module docstring).
+    """The same scene stepped in bare pybullet (see module docstring).
 
-    Returns CPU and wall seconds of the whole loop, CPU seconds spent inside
-    ``stepSimulation`` alone, and the ball's final position (the caller checks it
-    equals the throw's: the loop is the same computation).
+    The arm holding the spoon (the throw's own URDF), the ball in the cup, every
+    step of the throw (settling, motion, flight to the landing) stepped by pybullet
+    with the arm's motor commands and the hinge torque, nothing read back but the
+    hinge state the spring needs. Returns CPU and wall seconds of the loop, CPU
+    seconds inside ``stepSimulation``, and the ball's position after the last step.
     """
-    from kinpractice.primitives.quaternion import qrotate
-    from kinpractice.tasks.throwing.spoon import CUP_LINK, HOLDER_JOINTS
+    from kinpractice.sim._silence import c_stdout_silenced
+    from kinpractice.sim.arm import POSITION_GAIN, VELOCITY_GAIN
+    from kinpractice.tasks.throwing.arm_body import SPOON_FRICTION, arm_with_spoon_urdf_path
 
     scene = task.scene
     s = scene.spoon
     dt = scene.timestep_s
-    n_settle, n_spoon, n_free = rec.settle_steps, rec.spoon_steps, len(rec.t_s) - rec.spoon_steps
+    n_settle, n_motion = rec.settle_steps, len(path.q)
+    n_after = len(rec.t_s) - (n_motion - 1)
     r = scene.ball_radius_m
     offset_s = np.array([s.cup_half_extents_m[0] + s.handle_length_m, 0.0, s.cup_half_extents_m[2] + r + 1e-4])
     offset_s[:2] += np.random.default_rng(seed).normal(0.0, scene.ball_placement_noise_m, size=2)
+    from kinpractice.primitives.quaternion import qrotate
+
     ball_start = (path.positions_m[0] + qrotate(path.quats_wxyz[0], offset_s)).tolist()
     k, c_hinge, phi0 = s.stiffness_nm_per_rad, s.damping_nms_per_rad, s.rest_angle_rad
     c_settle = max(2.0 * np.sqrt(k * s.hinge_inertia_kg_m2), c_hinge)
+    targets_q, targets_qd = path.q.tolist(), path.qd.tolist()
     cpus, walls, steps_only = [], [], []
     for _ in range(repeats):
         c = _bare_client(dt, scene.solver_iterations)
-        spoon = Spoon(c, s, path.quats_wxyz[0], path.positions_m[0], path.quats_wxyz[0], dt, with_visuals=False)
-        holder_q = spoon.holder_angles(path.positions_m, path.quats_wxyz)
-        targets_q, targets_qd = holder_q.tolist(), np.gradient(holder_q, dt, axis=0).tolist()
-        targets_q.append(targets_q[-1])
-        targets_qd.append([0.0] * 6)
+        with c_stdout_silenced():
+            arm = c.loadURDF(arm_with_spoon_urdf_path(s), basePosition=list(ARM_BASE_POSITION_M), useFixedBase=True,
+                             flags=c.URDF_USE_INERTIA_FROM_FILE)
+        joints = list(range(7))
+        hinge = 7
+        for j, a in zip(joints, path.q[0]):
+            c.resetJointState(arm, j, float(a), 0.0)
+        for j in range(-1, c.getNumJoints(arm)):
+            c.changeDynamics(arm, j, linearDamping=0.0, angularDamping=0.0)
+        for link in (6, hinge):  # the handle is part of the last arm link, the cup hangs on the hinge
+            c.changeDynamics(arm, link, lateralFriction=SPOON_FRICTION, restitution=0.0, rollingFriction=0.0,
+                             spinningFriction=0.0)
+        c.setJointMotorControl2(arm, hinge, c.VELOCITY_CONTROL, targetVelocity=0.0, force=0.0)
+        efforts = [c.getJointInfo(arm, j)[10] for j in joints]
         ball = c.createMultiBody(scene.ball_mass_kg, c.createCollisionShape(c.GEOM_SPHERE, radius=r), -1,
                                  basePosition=ball_start)
         c.changeDynamics(ball, -1, linearDamping=0.0, angularDamping=0.0, lateralFriction=scene.ball_friction,
                          restitution=0.0, rollingFriction=0.0, spinningFriction=0.0)
-        cid, sid = c.client_id, spoon.body_id
+        cid = c.client_id
         step, get_joint, set_motor = pybullet.stepSimulation, pybullet.getJointState, pybullet.setJointMotorControl2
         set_motors, pc, torque = pybullet.setJointMotorControlArray, pybullet.POSITION_CONTROL, pybullet.TORQUE_CONTROL
-        gains = dict(forces=spoon.motor_forces, positionGains=spoon.motor_position_gains,
-                     velocityGains=spoon.motor_velocity_gains, physicsClientId=cid)
+        gains = dict(forces=efforts, positionGains=[POSITION_GAIN] * 7, velocityGains=[VELOCITY_GAIN] * 7,
+                     physicsClientId=cid)
         in_step = 0.0
         clock = time.process_time
         c0, w0 = _clock()
-        set_motors(sid, HOLDER_JOINTS, pc, targetPositions=targets_q[0], targetVelocities=[0.0] * 6, **gains)
+        set_motors(arm, joints, pc, targetPositions=targets_q[0], targetVelocities=[0.0] * 7, **gains)
         for _ in range(n_settle):
-            phi, dphi = get_joint(sid, CUP_LINK, cid)[:2]
-            set_motor(sid, CUP_LINK, torque, force=-k * (phi - phi0) - c_settle * dphi, physicsClientId=cid)
+            phi, dphi = get_joint(arm, hinge, cid)[:2]
+            set_motor(arm, hinge, torque, force=-k * (phi - phi0) - c_settle * dphi, physicsClientId=cid)
             s0 = clock()
             step(cid)
             in_step += clock() - s0
-        for i in range(n_spoon):
-            set_motors(sid, HOLDER_JOINTS, pc, targetPositions=targets_q[i + 1], targetVelocities=targets_qd[i + 1],
-                       **gains)
-            phi, dphi = get_joint(sid, CUP_LINK, cid)[:2]
-            set_motor(sid, CUP_LINK, torque, force=-k * (phi - phi0) - c_hinge * dphi, physicsClientId=cid)
+        for i in range(n_motion - 1):
+            set_motors(arm, joints, pc, targetPositions=targets_q[i + 1], targetVelocities=targets_qd[i + 1], **gains)
+            phi, dphi = get_joint(arm, hinge, cid)[:2]
+            set_motor(arm, hinge, torque, force=-k * (phi - phi0) - c_hinge * dphi, physicsClientId=cid)
             s0 = clock()
             step(cid)
             in_step += clock() - s0
-        c.removeBody(sid)
-        for _ in range(n_free):
+        set_motors(arm, joints, pc, targetPositions=targets_q[-1], targetVelocities=[0.0] * 7, **gains)
+        for _ in range(n_after):
+            phi, dphi = get_joint(arm, hinge, cid)[:2]
+            set_motor(arm, hinge, torque, force=-k * (phi - phi0) - c_hinge * dphi, physicsClientId=cid)
             s0 = clock()
             step(cid)
             in_step += clock() - s0
@@ -202,11 +221,11 @@ def main(repeats: int = 20) -> dict:
         for key, v in parts_ms.items():
             split[key].append(v)
         bc, bw, bs, final = bare_loop(task, path, rec, seed)
-        # The throw integrates the ball's flight alone in numpy with pybullet's recurrence;
-        # pybullet's own stepping differs from it by rounding only (an ulp of velocity now
-        # and then, ~1e-15 m per step): 1e-9 m over a few hundred steps says "the same".
-        if not np.allclose(final, rec.ball_positions_m[-1], rtol=0.0, atol=1e-9):
-            raise RuntimeError(f"the bare loop is not the throw's computation: ball ends at {final}, "
+        # The bare loop steps the same scene, its ball's flight too, in pybullet; the throw
+        # integrates the flight in numpy once nothing can touch the ball: the same ball
+        # path to rounding (the tests bound the landing to 1 mm; ~1e-9 m seen), so 1e-6 m here.
+        if not np.allclose(final, rec.ball_positions_m[-1], rtol=0.0, atol=1e-6):
+            raise RuntimeError(f"the bare loop is not the throw's scene: ball ends at {final}, "
                                f"the throw's at {rec.ball_positions_m[-1]}")
         b_cpus += bc
         b_walls += bw
@@ -235,8 +254,10 @@ def main(repeats: int = 20) -> dict:
         "timestep_s": dt,
         "steps_per_throw": sorted(set(steps)),
         "steps_settle": rec.settle_steps,
-        "steps_with_spoon_after_settle": rec.spoon_steps,
+        "steps_with_arm_after_settle": rec.spoon_steps,
         "steps_ball_alone_integrated_in_numpy": len(rec.t_s) - rec.spoon_steps,
+        "tracking_error_rad": round(float(outs[0].measurements["tracking_error_rad"]), 4),
+        "peak_torque_fraction": round(float(outs[0].measurements["peak_torque_fraction"]), 3),
         "simulated_s_per_throw_mean": round(float(np.mean(sim)), 4),
         "throw": throw,
         "throw_new_world": throw_new_world,

@@ -111,7 +111,8 @@ class ThrowRecord:
     ``tracking_error_m``, the largest distance of the spoon frame (forward
     kinematics of the measured joints) from the planned one; and
     ``peak_torque_fraction``, the largest |applied motor torque| / URDF effort
-    (1.0: a motor saturated).
+    (1.0: a motor saturated); ``ball_touched_arm``, whether the ball touched the
+    arm's links other than the hand and spoon (e.g. fell on the upper arm).
     """
 
     landed: bool
@@ -137,6 +138,7 @@ class ThrowRecord:
     peak_torque_fraction: float = 0.0
     joint_positions_rad: np.ndarray | None = None
     arm_steps: int = 0
+    ball_touched_arm: bool = False
 
 
 def _build_basket(client, basket: Basket, segments: int = 16) -> int:
@@ -167,7 +169,8 @@ def _build_basket(client, basket: Basket, segments: int = 16) -> int:
 
 
 def _clear_of_spoon(p, v, i_next: int, spoon_points: np.ndarray, ball_radius_m: float, g: np.ndarray,
-                    dt: float, clearance_m: float = 0.12) -> bool:
+                    dt: float, clearance_m: float = 0.12, arm_segments: np.ndarray | None = None,
+                    arm_clearance_m: float = 0.15) -> bool:
     """True if the free ball from (p, v) stays ``clearance_m`` from the spoon until it reaches the floor.
 
     ``spoon_points`` (T, 3, 3): grip point, handle middle and cup centre of the
@@ -175,6 +178,11 @@ def _clear_of_spoon(p, v, i_next: int, spoon_points: np.ndarray, ball_radius_m: 
     the ball's drag-free parabola is compared with them at the same instants.
     0.12 m covers the cup's half size (5 cm), the ball radius (2 cm) and the
     hinge flex (< 3 cm at 0.3 rad), none of which the commanded points include.
+
+    ``arm_segments`` (k, 2, 3): the axes of the arm's links (shoulder to elbow, elbow
+    to wrist, wrist to flange) in the pose the arm holds from ``i_next`` on; the
+    ball must stay ``arm_clearance_m`` from them (0.15 m: the Talos links' radius,
+    under 0.1 m around their axes with the motors, plus the ball's 2 cm and a margin).
     """
     from kinpractice.tasks.throwing.flight import projectile, projectile_floor_landing
 
@@ -190,7 +198,17 @@ def _clear_of_spoon(p, v, i_next: int, spoon_points: np.ndarray, ball_radius_m: 
     ball = projectile(p, v, steps * dt, g)
     idx = np.minimum(i_next + steps, spoon_points.shape[0] - 1)
     d = np.linalg.norm(spoon_points[idx] - ball[:, None, :], axis=2)
-    return bool(d.min() > clearance_m)
+    if d.min() <= clearance_m:
+        return False
+    if arm_segments is not None:
+        a, b = arm_segments[:, 0], arm_segments[:, 1]
+        ab = b - a
+        rel = ball[:, None, :] - a[None]
+        u = np.clip(np.einsum("tki,ki->tk", rel, ab) / np.einsum("ki,ki->k", ab, ab), 0.0, 1.0)
+        dist = np.linalg.norm(rel - u[..., None] * ab[None], axis=2)
+        if dist.min() <= arm_clearance_m:
+            return False
+    return True
 
 
 def _arm_tracking(rec: ThrowRecord, states, arm_q, positions_m, effort_limits, n_settle: int,
@@ -481,7 +499,8 @@ def simulate_throw(
                 return
         ball_p.extend(map(tuple, pos[start:].tolist()))
 
-    spoon_points = None
+    spoon_points = arm_segments = None
+    arm_touched = False
     # Phase 1: the spoon carries the ball and may still touch it.
     i = 0
     done = False
@@ -511,8 +530,12 @@ def simulate_throw(
         ball_v.append(get_vel(ball, cid)[0])
         if on_step is not None:
             on_step(c, i, (i + 1) * dt)
-        if contacts(ball, sid, physicsClientId=cid):
+        touching = contacts(ball, sid, physicsClientId=cid)
+        if touching:
             last_contact = i
+            if by_arm and not arm_touched:
+                # Links below the last arm link are the arm itself (not the hand and spoon).
+                arm_touched = any(cp[4] < spoon.handle_link for cp in touching)
         elif (last_contact >= 0 and i > last_contact + 10 and (i - last_contact) % 5 == 1 and not full_physics
               and (not by_arm or i + 2 >= n_motion)):
             # The ball has been free for 10 steps. If its free-flight parabola to the floor
@@ -530,12 +553,12 @@ def simulate_throw(
                     chain = spoon_chain(arm_base_position_m) if tuple(arm_base_position_m) != (0.0, 0.0, 1.0) \
                         else default_spoon_chain()
                     frames = chain.joint_frames(arm_q[-1])
-                    # Elbow, wrist and the middle of the forearm, in the final (held) pose.
-                    elbow, wrist = frames[3, :3, 3], frames[5, :3, 3]
-                    arm_points = np.stack([elbow, 0.5 * (elbow + wrist), wrist])
-                    spoon_points = np.concatenate(
-                        [spoon_points, np.broadcast_to(arm_points, (spoon_points.shape[0], 3, 3))], axis=1)
-            if _clear_of_spoon(p, ball_v[-1], i + 1, spoon_points, r, g, dt):
+                    # Shoulder, elbow, wrist and flange in the final (held) pose: the link axes.
+                    joints_p = np.stack([chain.base_in_world[:3, 3], frames[1, :3, 3], frames[3, :3, 3],
+                                         frames[5, :3, 3], frames[7, :3, 3]])
+                    arm_segments = np.stack([joints_p[:-1], joints_p[1:]], axis=1)
+            if _clear_of_spoon(p, ball_v[-1], i + 1, spoon_points, r, g, dt,
+                               arm_segments=arm_segments if by_arm else None):
                 if visuals:  # pybullet steps the rest of the flight: without the spoon, cheaper
                     c.removeBody(sid)
                 i += 1
@@ -589,6 +612,7 @@ def simulate_throw(
     rec.hinge_angle_rad = np.asarray(hinge)
     if tracking is not None:
         rec.tracking_error_m = tracking
+    rec.ball_touched_arm = arm_touched
     if by_arm and arm_states:
         _arm_tracking(rec, arm_states, arm_q, positions_m, spoon.effort_limits, n_settle, arm_base_position_m)
     if failure is None and not np.all(np.isfinite(rec.ball_velocities_m_s)):

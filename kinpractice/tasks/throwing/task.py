@@ -57,9 +57,9 @@ class ThrowingTask:
         Query bounds of the basket distance from the point below the torso, metres.
     angle_range_rad : (float, float)
         Query bounds of the basket direction, radians (0 ahead, + to the left).
-        The defaults are what the arm throws: the demonstration lands at about
-        0.43 m, 0.62 rad, and throws with its goal position moved by 2 cm (s.d.)
-        landed between 0.2 and 1.07 m (10-90 %: 0.29-0.93 m), mostly at 0.6-0.9 rad.
+        The defaults cover where the arm's throws land: the demonstration (with the
+        arm in the physics) at about 0.66 m, -0.2 to 0.1 rad depending on the ball's
+        placement (it rolls off the upper arm), its variations to either side.
     ik_rate_hz : float
         IK samples per second of the tool path.
     velocity_margin : float
@@ -72,7 +72,7 @@ class ThrowingTask:
 
     scene: SceneSpec = field(default_factory=SceneSpec)
     distance_range_m: tuple[float, float] = (0.2, 1.0)
-    angle_range_rad: tuple[float, float] = (0.2, 1.3)
+    angle_range_rad: tuple[float, float] = (-0.4, 1.3)
     ik_rate_hz: float = 30.0
     velocity_margin: float = 1.0
     max_tracking_error_rad: float = 0.05
@@ -198,6 +198,7 @@ class ThrowingTask:
                 "tracking_error_m": rec.tracking_error_m,
                 "tracking_error_rad": rec.tracking_error_rad,
                 "peak_torque_fraction": rec.peak_torque_fraction,
+                "ball_touched_arm": float(rec.ball_touched_arm),
                 "ik_position_error_m": path.ik_position_error_m}
         if rec.tracking_error_rad > self.max_tracking_error_rad:
             return Outcome(reward=0.0, measurements=meas, trajectory=traj, failure=(
