@@ -162,3 +162,36 @@ def test_angular_velocities_ignore_sign_flips():
     flipped = q.copy()
     flipped[1::3] *= -1
     assert np.abs(angular_velocities(t, flipped) - angular_velocities(t, q)).max() < EXACT
+
+
+def test_rotation_kernel_agrees_with_scipy_batched():
+    from kinpractice.primitives.quaternion import matrices_from_wxyz, wxyz_from_matrices
+
+    rot = Rotation.random(600, random_state=11)
+    m = rot.as_matrix().reshape(20, 30, 3, 3)
+    xyzw = rot.as_quat()
+    wxyz = np.concatenate([xyzw[:, 3:], xyzw[:, :3]], axis=1)
+    wxyz = np.where(wxyz[:, :1] < 0, -wxyz, wxyz).reshape(20, 30, 4)
+    # A few dozen floating-point operations on unit-size numbers: a few ulp; 1e-14 allows ~50.
+    assert np.abs(matrices_from_wxyz(wxyz) - m).max() < 1e-14
+    assert np.abs(wxyz_from_matrices(m) - wxyz).max() < 1e-14
+    assert wxyz_from_matrices(m[0, 0]).shape == (4,) and matrices_from_wxyz(wxyz[0, 0]).shape == (3, 3)
+    # Every branch of Shepperd's method: rotations by ~pi about x, y, z (trace near -1).
+    flips = Rotation.from_rotvec(np.eye(3) * 3.1).as_matrix()
+    assert np.abs(matrices_from_wxyz(wxyz_from_matrices(flips)) - flips).max() < 1e-14
+    # The library's scipy-based conversions give the same (w >= 0) quaternions.
+    assert np.abs(wxyz_from_matrices(m) - quaternion_from_matrix(m)).max() < 1e-14
+    with pytest.raises(ValueError, match="3, 3"):
+        wxyz_from_matrices(np.eye(4))
+
+
+def test_single_matrix_conversions_of_sim_and_pouring_are_the_kernel():
+    from kinpractice.sim.kinematics import quat_from_rotation
+    from kinpractice.tasks.pouring.scene import _pybullet_quat_from_matrix
+
+    m = Rotation.random(50, random_state=3).as_matrix()
+    ref = quaternion_from_matrix(m)
+    for k in range(50):
+        assert np.abs(quat_from_rotation(m[k]) - ref[k]).max() < 1e-14
+        xyzw = np.asarray(_pybullet_quat_from_matrix(m[k]))
+        assert np.abs(np.r_[xyzw[3], xyzw[:3]] - ref[k]).max() < 1e-14

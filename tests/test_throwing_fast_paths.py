@@ -6,7 +6,8 @@ from scipy.interpolate import PchipInterpolator
 from scipy.spatial.transform import Rotation
 
 from kinpractice.tasks.throwing import SceneSpec, simulate_throw
-from kinpractice.tasks.throwing._rotation import matrices_from_wxyz, wxyz_from_matrices, yxz_angles_from_matrices
+from kinpractice.primitives.quaternion import matrices_from_wxyz, wxyz_from_matrices
+from kinpractice.tasks.throwing.spoon import yxz_angles_from_matrices
 from kinpractice.tasks.throwing._session import _CONNECTION, close_client
 from kinpractice.tasks.throwing.arm_path import _fast_ik, default_spoon_chain, fk_batch, pchip
 from test_throwing import overarm_flick
@@ -129,3 +130,17 @@ def test_start_pose_solve_is_remembered_exactly():
     again = solver.solve_cached(p, r, q0, iterations=300)
     assert np.array_equal(again[0], plain[0]) and again[1:] == plain[1:]
     assert plain[1] < 1e-4  # reachable pose: solved to the 0.1 mm tolerance
+
+
+def test_teacher_does_not_import_the_task():
+    # The task uses its teacher; the teacher takes the task as an argument and must not
+    # import it back (an import cycle between the two modules).
+    import ast
+    import inspect
+
+    import kinpractice.tasks.throwing.teacher as teacher
+
+    tree = ast.parse(inspect.getsource(teacher))
+    imported = {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)}
+    imported |= {a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
+    assert "kinpractice.tasks.throwing.task" not in imported and "kinpractice.tasks.throwing" not in imported

@@ -34,6 +34,7 @@ from kinpractice.primitives.quaternion import (
     qmul,
     quaternion_continuous,
     rotvec_from_quaternion,
+    wxyz_from_matrices,
 )
 from kinpractice.sim import urdf as _urdf
 
@@ -67,31 +68,10 @@ def _axis_rotations(k: np.ndarray, k2: np.ndarray, angles: np.ndarray) -> np.nda
 def quat_from_rotation(r: np.ndarray) -> np.ndarray:
     """One rotation matrix (3, 3) -> unit quaternion (w, x, y, z), w >= 0.
 
-    Shepperd's method (J. Guidance and Control 1(3), 1978): take the square
-    root of the largest of 1 + trace and the 1 + 2 R_ii - trace, so the division
-    is always well conditioned. A scalar fast path for FK/IK loops (scipy's
-    ``Rotation`` costs ~0.2 ms per call).
+    The rotation kernel's Shepperd method
+    (:func:`kinpractice.primitives.quaternion.wxyz_from_matrices`).
     """
-    m00, m11, m22 = r[0, 0], r[1, 1], r[2, 2]
-    tr = m00 + m11 + m22
-    if tr >= max(m00, m11, m22):
-        w = 0.5 * np.sqrt(1.0 + tr)
-        f = 0.25 / w
-        q = np.array([w, (r[2, 1] - r[1, 2]) * f, (r[0, 2] - r[2, 0]) * f, (r[1, 0] - r[0, 1]) * f])
-    elif m00 >= m11 and m00 >= m22:
-        x = 0.5 * np.sqrt(1.0 + 2 * m00 - tr)
-        f = 0.25 / x
-        q = np.array([(r[2, 1] - r[1, 2]) * f, x, (r[0, 1] + r[1, 0]) * f, (r[0, 2] + r[2, 0]) * f])
-    elif m11 >= m22:
-        y = 0.5 * np.sqrt(1.0 + 2 * m11 - tr)
-        f = 0.25 / y
-        q = np.array([(r[0, 2] - r[2, 0]) * f, (r[0, 1] + r[1, 0]) * f, y, (r[1, 2] + r[2, 1]) * f])
-    else:
-        z = 0.5 * np.sqrt(1.0 + 2 * m22 - tr)
-        f = 0.25 / z
-        q = np.array([(r[1, 0] - r[0, 1]) * f, (r[0, 2] + r[2, 0]) * f, (r[1, 2] + r[2, 1]) * f, z])
-    q /= np.linalg.norm(q)
-    return -q if q[0] < 0 else q
+    return wxyz_from_matrices(np.asarray(r, dtype=float)[None])[0]
 
 
 def pose_matrix(position, quat_wxyz) -> np.ndarray:

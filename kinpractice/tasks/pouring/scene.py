@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 from kinpractice.sim._silence import import_pybullet
 
-from kinpractice.primitives.quaternion import quaternion_from_matrix
+from kinpractice.primitives.quaternion import quaternion_from_matrix, wxyz_from_matrices, xyzw_from_wxyz
 from kinpractice.tasks.pouring import particles as pt
 from kinpractice.tasks.pouring.bottle import bottle_com_in_bottle_frame_m, create_bottle, set_bottle_mass
 from kinpractice.tasks.pouring.glass import GlassShape, Scale, ScaleShape, create_glass, glass_contents_mask
@@ -521,24 +521,9 @@ def _tilt_from_quat_xyzw(orn) -> float:
 def _pybullet_quat_from_matrix(rot: np.ndarray) -> list[float]:
     """Rotation matrix -> quaternion in pybullet's (x, y, z, w) order, for the pybullet call only.
 
-    Shepperd's method; scipy (``primitives.quaternion.quaternion_from_matrix``)
-    costs ~20x more per call, too much once per physics step.
+    The rotation kernel (Shepperd's method, no scipy: once per physics step).
     """
-    m = rot
-    tr = m[0, 0] + m[1, 1] + m[2, 2]
-    if tr > 0:
-        s = 2.0 * np.sqrt(tr + 1.0)
-        q = [(m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s, 0.25 * s]
-    elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
-        s = 2.0 * np.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2])
-        q = [0.25 * s, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s, (m[2, 1] - m[1, 2]) / s]
-    elif m[1, 1] > m[2, 2]:
-        s = 2.0 * np.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2])
-        q = [(m[0, 1] + m[1, 0]) / s, 0.25 * s, (m[1, 2] + m[2, 1]) / s, (m[0, 2] - m[2, 0]) / s]
-    else:
-        s = 2.0 * np.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1])
-        q = [(m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, 0.25 * s, (m[1, 0] - m[0, 1]) / s]
-    return [float(v) for v in q]
+    return xyzw_from_wxyz(wxyz_from_matrices(rot)).tolist()
 
 
 def tilt_rotation(theta_rad: float) -> np.ndarray:

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from kinpractice.tasks.throwing._rotation import matrices_from_wxyz, wxyz_from_matrices
+from kinpractice.primitives.quaternion import matrices_from_wxyz, wxyz_from_matrices
 
 #: Spoon frame S in the flange frame F (pure rotation: the grip point is the flange origin).
 SPOON_IN_FLANGE = np.array(

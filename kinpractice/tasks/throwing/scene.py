@@ -40,7 +40,7 @@ from typing import Callable
 
 import numpy as np
 
-from kinpractice.tasks.throwing._rotation import matrices_from_wxyz
+from kinpractice.primitives.quaternion import matrices_from_wxyz
 from kinpractice.tasks.throwing.flight import Basket, _point_distance, crossing_on_parabola
 from kinpractice.tasks.throwing.spoon import CUP_LINK, HOLDER_JOINTS, Spoon, SpoonSpec, holder_angles
 

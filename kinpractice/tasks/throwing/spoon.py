@@ -37,8 +37,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from kinpractice.primitives.quaternion import wxyz_from_xyzw, xyzw_from_wxyz
-from kinpractice.tasks.throwing._rotation import matrices_from_wxyz, yxz_angles_from_matrices
+
+from kinpractice.primitives.quaternion import matrices_from_wxyz, wxyz_from_xyzw, xyzw_from_wxyz
 
 #: Stability margin: ``sqrt(k / I_unloaded) * dt`` must stay below this.
 MAX_OMEGA_DT = 0.35
@@ -134,6 +134,21 @@ class SpoonSpec:
                 f"spoon hinge too stiff for dt={timestep_s:g} s: sqrt(k/I)*dt={wdt:.3f}, c*dt/I={cdt:.3f} "
                 f"(both must be <= {MAX_OMEGA_DT}); lower the stiffness or the time step"
             )
+
+
+def yxz_angles_from_matrices(rel: np.ndarray) -> np.ndarray:
+    """Intrinsic Y-X-Z Euler angles (T, 3) (a, b, c) with ``rel = Ry(a) Rx(b) Rz(c)``, radians.
+
+    Written out, ``rel[1, 2] = -sin b``, ``rel[0, 2] / rel[2, 2] = tan a``,
+    ``rel[1, 0] / rel[1, 1] = tan c`` (all scaled by cos b > 0 for |b| < pi/2),
+    so b = atan2(-r12, hypot(r10, r11)), a = atan2(r02, r22), c = atan2(r10, r11).
+    Singular at ``|b| = pi/2`` (callers keep |b| <= 1.3 rad).
+    """
+    r = np.asarray(rel, dtype=float)
+    b = np.arctan2(-r[:, 1, 2], np.hypot(r[:, 1, 0], r[:, 1, 1]))
+    a = np.arctan2(r[:, 0, 2], r[:, 2, 2])
+    c = np.arctan2(r[:, 1, 0], r[:, 1, 1])
+    return np.stack([a, b, c], axis=1)
 
 
 #: Holder joint indices (px, py, pz, ry, rx, rz), handle link and cup link in the multibody.

@@ -32,18 +32,8 @@ from kinpractice.tasks.base import Outcome, QuerySpace
 from kinpractice.tasks.throwing import rewards as _rewards
 from kinpractice.tasks.throwing.arm_path import ARM_BASE_POSITION_M, default_spoon_chain, plan_joint_path
 from kinpractice.tasks.throwing.scene import SceneSpec, ThrowRecord, simulate_throw
-
-#: Joint angles (rad) at the start of the demonstrated throw: upper arm hanging and
-#: rolled so the elbow bends backwards-up; forearm and spoon pointing back, cup level.
-DEMO_Q_START = np.array([-0.5, 0.1, -2.35, -1.4, 0.0, 0.0, 0.0])
-#: ... and at its end: the elbow flexed, forearm and spoon pointing up and back.
-DEMO_Q_END = np.array([-0.5, 0.1, -2.35, -2.25, 0.0, 0.0, 0.0])
-#: Duration of the demonstrated flick, seconds, and the still hold after it. The arm's
-#: elbow motor (17.9 N m) saturates in the flick: at 0.45 s the arm lags its path by
-#: 0.11 rad, at 0.50 s by 0.048 rad, at 0.525 s (126 steps) by 0.025 rad.
-DEMO_FLICK_S = 0.525
-DEMO_HOLD_S = 0.25
-
+# The demonstrated throw's script lives with its teacher; re-exported here for the callers of the task.
+from kinpractice.tasks.throwing.teacher import DEMO_FLICK_S, DEMO_HOLD_S, DEMO_Q_END, DEMO_Q_START, demonstrate_throw
 
 @dataclass
 class ThrowingTask:
@@ -234,8 +224,6 @@ class ThrowingTask:
         teacher always demonstrates the same flick (the throw lands where it
         lands, the learner adapts it to a target).
         """
-        from kinpractice.tasks.throwing.teacher import demonstrate_throw
-
         if query is not None:
             self.query_space.validate(query)
         return demonstrate_throw(self, seed=seed)

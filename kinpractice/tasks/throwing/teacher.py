@@ -62,6 +62,18 @@ class ThrowDemonstration:
     seed: int
 
 
+#: Joint angles (rad) at the start of the demonstrated throw: upper arm hanging and
+#: rolled so the elbow bends backwards-up; forearm and spoon pointing back, cup level.
+DEMO_Q_START = np.array([-0.5, 0.1, -2.35, -1.4, 0.0, 0.0, 0.0])
+#: ... and at its end: the elbow flexed, forearm and spoon pointing up and back.
+DEMO_Q_END = np.array([-0.5, 0.1, -2.35, -2.25, 0.0, 0.0, 0.0])
+#: Duration of the demonstrated flick, seconds, and the still hold after it. The arm's
+#: elbow motor (17.9 N m) saturates in the flick: at 0.45 s the arm lags its path by
+#: 0.11 rad, at 0.50 s by 0.048 rad, at 0.525 s (126 steps) by 0.025 rad.
+DEMO_FLICK_S = 0.525
+DEMO_HOLD_S = 0.25
+
+
 #: The hand first holds the arm still at the start pose: grabbing the compliant arm
 #: shakes the wrist for ~0.2 s; the recording used for the DMP starts after this lead-in.
 LEAD_IN_S = 0.4
@@ -69,8 +81,6 @@ LEAD_IN_S = 0.4
 
 def scripted_joint_path(t_s: np.ndarray) -> np.ndarray:
     """The teacher's script in joint space (radians) at times ``t_s``: lead-in hold, minimum jerk, hold."""
-    from kinpractice.tasks.throwing.task import DEMO_FLICK_S, DEMO_Q_END, DEMO_Q_START
-
     u = np.clip((np.asarray(t_s, dtype=float) - LEAD_IN_S) / DEMO_FLICK_S, 0.0, 1.0)
     s = 10 * u**3 - 15 * u**4 + 6 * u**5
     return DEMO_Q_START + (DEMO_Q_END - DEMO_Q_START) * s[..., None]
@@ -81,7 +91,6 @@ def demonstrate_throw(task, seed: int = 0) -> ThrowDemonstration:
     from kinpractice.primitives import CartesianDMP
     from kinpractice.sim import Arm, PhysicsSettings, World
     from kinpractice.tasks.throwing.arm_path import ARM_BASE_POSITION_M, SPOON_IN_FLANGE
-    from kinpractice.tasks.throwing.task import DEMO_FLICK_S, DEMO_HOLD_S, DEMO_Q_START
     from kinpractice.teach import Recorder, Teacher, guide
 
     dt = task.scene.timestep_s
