@@ -3,8 +3,8 @@
 A throw's Cartesian path (the spoon frame S over time) is turned into joint
 commands once per throw, before any physics runs:
 
-1. damped-least-squares IK (:class:`FastIK`, the method of
-   :meth:`kinpractice.sim.kinematics.KinematicChain.ik`) at ``ik_rate_hz`` samples
+1. damped-least-squares IK (the kinematics' IK kernel,
+   :class:`kinpractice.sim.kinematics.FastIK`) at ``ik_rate_hz`` samples
    along the path, each seeded by the previous ones;
 2. a shape-preserving cubic (PCHIP, Fritsch & Carlson 1980) through those joint
    samples gives q(t), qd(t) at every simulation step; unlike a C2 spline it never
@@ -25,7 +25,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from kinpractice.primitives.quaternion import matrices_from_wxyz, wxyz_from_matrices
+from kinpractice.primitives.quaternion import matrices_from_wxyz
+from kinpractice.sim.kinematics import FastIK, fk_batch, fk_matrices, pose_errors  # noqa: F401 (the throw's API)
+from kinpractice.sim.kinematics import fast_ik as _fast_ik
 
 #: Spoon frame S in the flange frame F (pure rotation: the grip point is the flange origin).
 SPOON_IN_FLANGE = np.array(
@@ -58,177 +60,6 @@ def spoon_chain(base_position_m=ARM_BASE_POSITION_M):
     base = np.eye(4)
     base[:3, 3] = np.asarray(base_position_m, dtype=float)
     return KinematicChain(base_in_world=base, tool_in_flange=SPOON_IN_FLANGE)
-
-
-def fk_matrices(chain, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Tool positions (n, 3) in metres and rotation matrices (n, 3, 3) for many joint vectors (n, 7).
-
-    The product of transforms of ``KinematicChain.joint_frames``,
-    ``T = B prod_i (O_i Rot(a_i, q_i)) L``, split into rotation and translation
-    (``p_i = p_{i-1} + R_{i-1} o_i``, ``R_i = R_{i-1} O_i Rot(a_i, q_i)``, Rodrigues'
-    formula for ``Rot``) and vectorized over the samples.
-    """
-    f = _fast_ik(chain, _FK_KEY_DAMPING)
-    q = np.asarray(q, dtype=float)
-    sin, cos = np.sin(q)[:, :, None, None], np.cos(q)[:, :, None, None]
-    rot = f.o_r + sin * f.o_k + (1.0 - cos) * f.o_k2  # O_i Rot(a_i, q_i), (n, 7, 3, 3)
-    r = np.broadcast_to(f.base_r, rot.shape[:1] + (3, 3))
-    p = np.broadcast_to(f.base_t, rot.shape[:1] + (3,))
-    for i in range(7):
-        p = p + r @ f.o_t[i]
-        r = r @ rot[:, i]
-    return p + r @ f.tool_t, r @ f.tool_r
-
-
-def fk_batch(chain, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Tool poses for many joint vectors at once: positions (n, 3) m, quaternions (n, 4) (w, x, y, z), w >= 0.
-
-    :func:`fk_matrices` with the rotations as quaternions (Shepperd's method).
-    """
-    p, r = fk_matrices(chain, q)
-    return p, wxyz_from_matrices(r)
-
-
-def _rotation_error(r_err: np.ndarray) -> tuple[np.ndarray, float]:
-    """Rotation vector (rad) of a rotation matrix and its angle: axis from the skew part, angle by atan2."""
-    v = 0.5 * np.array([r_err[2, 1] - r_err[1, 2], r_err[0, 2] - r_err[2, 0], r_err[1, 0] - r_err[0, 1]])
-    sv = float(np.sqrt(v @ v))
-    angle = float(np.arctan2(sv, 0.5 * (r_err[0, 0] + r_err[1, 1] + r_err[2, 2] - 1.0)))
-    return (v * (angle / sv) if sv > 1e-12 else v), angle
-
-
-def pose_errors(chain, q, target_p, target_r) -> tuple[np.ndarray, np.ndarray]:
-    """Position (m) and orientation (rad) errors of the tool at many joint vectors at once."""
-    p, r = fk_matrices(chain, q)
-    r_err = target_r @ np.swapaxes(r, -1, -2)
-    v = 0.5 * np.stack([r_err[:, 2, 1] - r_err[:, 1, 2], r_err[:, 0, 2] - r_err[:, 2, 0],
-                        r_err[:, 1, 0] - r_err[:, 0, 1]], axis=1)
-    angle = np.arctan2(np.linalg.norm(v, axis=1), 0.5 * (np.trace(r_err, axis1=1, axis2=2) - 1.0))
-    return np.linalg.norm(p - target_p, axis=1), angle
-
-
-class FastIK:
-    """Damped-least-squares IK of the spoon frame, written for speed (one throw solves ~40 poses).
-
-    The same method as :meth:`kinpractice.sim.kinematics.KinematicChain.ik`
-    (Buss 2004, eq. 11; joint limits by clamping; orientation errors weighted
-    0.2 m/rad), with forward kinematics and the geometric Jacobian computed in
-    one pass from precomputed Rodrigues factors::
-
-        dq = J_w^T (J_w J_w^T + lambda^2 I)^-1 e_w,   e = [p* - p ; rotvec(R* R^T)]
-
-    Stops when the position and orientation errors are below the tolerances
-    (0.1 mm and 1 mrad by default), or after ``iterations``.
-    """
-
-    def __init__(self, chain, damping_m: float = 0.05, orientation_weight_m: float = 0.2):
-        self.lower, self.upper = chain.lower, chain.upper
-        self.o_r = chain.origins[:, :3, :3].copy()
-        self.o_t = chain.origins[:, :3, 3].copy()
-        k = np.zeros((7, 3, 3))
-        for i, a in enumerate(chain.axes):
-            k[i] = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
-        self.k = k
-        self.k2 = k @ k
-        # O_i K_i and O_i K_i^2: the joint rotations of many samples without a matrix product each.
-        self.o_k = self.o_r @ self.k
-        self.o_k2 = self.o_r @ self.k2
-        self.axes = chain.axes
-        self.base_r = chain.base_in_world[:3, :3]
-        self.base_t = chain.base_in_world[:3, 3]
-        self.tool_r = chain.last_to_tool[:3, :3]
-        self.tool_t = chain.last_to_tool[:3, 3]
-        self.origins_h = chain.origins.copy()
-        self.base_h = chain.base_in_world.copy()
-        self.tool_h = chain.last_to_tool.copy()
-        self.w = np.array([1.0, 1.0, 1.0] + [orientation_weight_m] * 3)
-        self.w_col = self.w[:, None]
-        self.lam2 = damping_m**2 * np.eye(6)
-        self.eye3 = np.eye(3)
-        self._solved: dict = {}
-
-    def fk_jacobian(self, q):
-        """Tool position (m), rotation matrix and geometric Jacobian (6, 7) at joint angles ``q`` (rad)."""
-        sin, cos = np.sin(q)[:, None, None], np.cos(q)[:, None, None]
-        m = self.origins_h.copy()
-        m[:, :3, :3] = self.o_r @ (self.eye3 + sin * self.k + (1.0 - cos) * self.k2)
-        frames = np.empty((7, 4, 4))
-        f = self.base_h
-        for i in range(7):
-            f = f @ m[i]
-            frames[i] = f
-        tool = f @ self.tool_h
-        p = tool[:3, 3]
-        axes = np.einsum("ijk,ik->ij", frames[:, :3, :3], self.axes)
-        d = p - frames[:, :3, 3]
-        j = np.empty((6, 7))
-        j[0] = axes[:, 1] * d[:, 2] - axes[:, 2] * d[:, 1]
-        j[1] = axes[:, 2] * d[:, 0] - axes[:, 0] * d[:, 2]
-        j[2] = axes[:, 0] * d[:, 1] - axes[:, 1] * d[:, 0]
-        j[3:] = axes.T
-        return p, tool[:3, :3], j
-
-    def step(self, target_p, target_r, q):
-        """One damped Newton step from ``q`` towards the pose (no convergence check)."""
-        p, r, j = self.fk_jacobian(q)
-        return self._update(q, j, target_p - p, _rotation_error(target_r @ r.T)[0])
-
-    def _update(self, q, j, e_p, e_o):
-        jw = j * self.w_col
-        dq = jw.T @ np.linalg.solve(jw @ jw.T + self.lam2, np.concatenate([e_p, e_o]) * self.w)
-        m = np.abs(dq).max()
-        if m > 0.3:
-            dq *= 0.3 / m  # keep the linearization valid far from the target
-        # np.minimum(np.maximum(.)) is np.clip's operation without its dispatch cost.
-        return np.minimum(np.maximum(q + dq, self.lower), self.upper)
-
-    def solve(self, target_p, target_r, q0, iterations: int = 8, pos_tol_m: float = 1e-4,
-              rot_tol_rad: float = 1e-3):
-        """Joint angles (rad) for a tool pose, and the residual position (m) and angle (rad) errors."""
-        q = np.asarray(q0, dtype=float).copy()
-        best = (q.copy(), np.inf, np.inf)
-        for _ in range(iterations + 1):
-            p, r, j = self.fk_jacobian(q)
-            e_p = target_p - p
-            e_o, angle = _rotation_error(target_r @ r.T)
-            pe, re = float(np.linalg.norm(e_p)), angle
-            if pe + 0.2 * re < best[1] + 0.2 * best[2]:
-                best = (q.copy(), pe, re)
-            if pe <= pos_tol_m and re <= rot_tol_rad:
-                break
-            q = self._update(q, j, e_p, e_o)
-        return best
-
-    def solve_cached(self, target_p, target_r, q0, iterations: int = 8):
-        """:meth:`solve`, remembered for the exact same arguments (bit for bit).
-
-        Throws of one learning run often share their start pose (and it gets the
-        long solve); a deterministic function of its arguments can be looked up.
-        """
-        key = (np.asarray(target_p, float).tobytes(), np.asarray(target_r, float).tobytes(),
-               np.asarray(q0, float).tobytes(), int(iterations))
-        hit = self._solved.get(key)
-        if hit is None:
-            if len(self._solved) >= 256:
-                self._solved.clear()
-            hit = self._solved[key] = self.solve(target_p, target_r, q0, iterations=iterations)
-        return hit[0].copy(), hit[1], hit[2]
-
-
-_FAST_IK: dict = {}
-#: Damping key of the FastIK whose precomputed factors :func:`fk_matrices` reads (FK ignores damping).
-_FK_KEY_DAMPING = 0.01
-
-
-def _fast_ik(chain, damping_m: float) -> FastIK:
-    """The FastIK of ``chain`` (built once per chain object and damping; it only reads the chain)."""
-    key = (id(chain), float(damping_m))
-    hit = _FAST_IK.get(key)
-    if hit is None or hit[0] is not chain:
-        if len(_FAST_IK) > 8:
-            _FAST_IK.clear()
-        hit = _FAST_IK[key] = (chain, FastIK(chain, damping_m=damping_m))
-    return hit[1]
 
 
 def _pchip_edge(h0, h1, m0, m1):
