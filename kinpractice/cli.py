@@ -50,6 +50,13 @@ def main(argv: list[str] | None = None) -> int:
         message = " ".join(str(exc).split())
         print(f"kinpractice {args.command}: error: {message}", file=sys.stderr)
         return 2
+    except RuntimeError as exc:
+        # Rollouts a cluster lost: one line, not a user mistake (exit 1); the run resumes when rerun.
+        backends = sys.modules.get("kinpractice.learn.backends")
+        if backends is None or not isinstance(exc, backends.BackendError):
+            raise
+        print(f"kinpractice {args.command}: error: {' '.join(str(exc).split())}", file=sys.stderr)
+        return 1
     except BrokenPipeError:
         # The reader of our output (e.g. `| head`) went away: not an error of ours.
         sys.stderr.close()

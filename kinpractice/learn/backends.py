@@ -59,6 +59,7 @@ from typing import Any, Sequence
 import numpy as np
 
 __all__ = [
+    "BackendError",
     "SerialBackend",
     "ProcessPoolBackend",
     "RayBackend",
@@ -66,6 +67,10 @@ __all__ = [
     "rollout_seed",
     "BACKENDS",
 ]
+
+class BackendError(RuntimeError):
+    """The backend lost rollouts (a cluster that went away); the command line prints it as one line, exit 1."""
+
 
 #: Names accepted by :func:`make_backend`.
 BACKENDS = ("serial", "process", "ray")
@@ -377,9 +382,25 @@ class RayBackend:
         remote = self._connect()
         task_ref = self._ray.put(task)
         refs = [remote.remote(task_ref, *job) for job in checked]
+        errors = self._ray.exceptions
+        try:
+            outcomes = self._ray.get(refs)
+        except errors.RayTaskError:  # the task raised: its own exception, not the cluster's
+            raise
+        except errors.RayError as exc:
+            for ref in refs:  # what is still queued or running would only keep CPUs busy
+                try:
+                    self._ray.cancel(ref, force=True)
+                except (errors.RayError, ValueError, TypeError):
+                    pass
+            message = " ".join(str(exc).split())[:200]
+            raise BackendError(
+                f"the Ray cluster lost rollouts of this batch even after {RAY_MAX_RETRIES} retries "
+                f"({type(exc).__name__}: {message}); the batch was not stored: rerun the same command to resume"
+            ) from None
         # deepcopy turns Ray's read-only zero-copy numpy arrays into ordinary
         # ones, so callers may modify outcomes as with the other backends.
-        return [copy.deepcopy(out) for out in self._ray.get(refs)]
+        return [copy.deepcopy(out) for out in outcomes]
 
     def _release(self, shutdown: bool) -> None:
         if self._counted and _RAY_STARTED["key"] == self._key:
