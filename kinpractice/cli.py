@@ -2,7 +2,7 @@
 
 Subcommands live in :mod:`kinpractice.commands`; every module there defines
 ``register(subparsers)`` and sets ``func`` on its parser(s). A user mistake
-(``ValueError``, ``FileNotFoundError``, ``UserError``) is printed as one line
+(``ValueError``, ``FileNotFoundError``, ``UserError``, no display for the GUI) is printed as one line
 on stderr with exit status 2, never as a traceback.
 """
 
@@ -14,6 +14,7 @@ import pkgutil
 import sys
 
 from kinpractice import __version__
+from kinpractice.sim.world import GuiUnavailableError
 
 
 class UserError(Exception):
@@ -34,6 +35,11 @@ def build_parser() -> argparse.ArgumentParser:
             continue
         module = importlib.import_module(f"kinpractice.commands.{info.name}")
         module.register(subparsers)
+    from kinpractice.commands._gui import GUI_COMMANDS, add_gui_options
+
+    for name in GUI_COMMANDS:
+        if name in subparsers.choices:
+            add_gui_options(subparsers.choices[name])
     return parser
 
 
@@ -43,9 +49,15 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
+    from kinpractice.commands._gui import apply_gui_options
+    from kinpractice.progress import send_progress_to_stderr
+    from kinpractice.sim.world import close_gui
+
+    send_progress_to_stderr()
     try:
+        apply_gui_options(args)
         result = args.func(args)
-    except (UserError, ValueError, FileNotFoundError, IsADirectoryError, PermissionError) as exc:
+    except (UserError, ValueError, FileNotFoundError, IsADirectoryError, PermissionError, GuiUnavailableError) as exc:
         # One line whatever the message holds (a file name or a quoted value may contain newlines).
         message = " ".join(str(exc).split())
         print(f"kinpractice {args.command}: error: {message}", file=sys.stderr)
@@ -64,6 +76,8 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"kinpractice {args.command}: interrupted", file=sys.stderr)
         return 130
+    finally:
+        close_gui()
     return int(result or 0)
 
 

@@ -142,10 +142,13 @@ class PouringScene:
         0.26 ms of CPU to create instead of 0.02 ms and the scene 55 ms to
         build instead of 40 ms (measured); camera images of such a scene are
         black. The physics does not depend on it (same bits, tested).
+    gui : bool or None
+        Build the scene in the pybullet GUI (``World(gui=...)``; None: the
+        process default, :func:`kinpractice.sim.world.set_default_gui`).
     """
 
     def __init__(self, config: PouringConfig, glass_xy_m, volume_l: float, seed: int = 0,
-                 renderable: bool = True):
+                 renderable: bool = True, gui: bool | None = None):
         from kinpractice.sim import Arm, PhysicsSettings, World
         from kinpractice.sim.ft_sensor import WristFTSensor
         from kinpractice.primitives.quaternion import quaternion_from_matrix
@@ -159,8 +162,10 @@ class PouringScene:
         self.volume_l = float(volume_l)
         self.bottle_shape = BottleShape()
         self.glass_shape = GlassShape()
-        self.world = World(settings=PhysicsSettings(timestep_s=config.timestep_s,
+        self.world = World(gui=gui, settings=PhysicsSettings(timestep_s=config.timestep_s,
                                                     solver_iterations=config.solver_iterations), ground=False)
+        # A scene shown in the GUI is always drawn, liquid included.
+        renderable = renderable or self.world.gui
         try:
             cid = self.world.client_id
             if not renderable:
@@ -558,11 +563,12 @@ def record_demonstrations(task: PouringTask, queries, kb, seed: int = 0, progres
 
     Returns a list of (movement id, query, Outcome of the replay).
     """
-    from tqdm import tqdm
+    from kinpractice.progress import Progress
 
     results = []
-    bar = tqdm(list(queries), desc="pouring demonstrations", unit="demo", disable=not progress)
-    for k, q in enumerate(bar):
+    queries = list(queries)
+    bar = Progress(len(queries), desc="pouring demonstrations", unit="demo", enabled=progress)
+    for k, q in enumerate(queries):
         recording = task.demonstrate(q, seed=seed + k)
         dmp = fit_demonstration(recording)
         outcome = task.execute(dmp, q, seed=seed + k)
@@ -575,6 +581,8 @@ def record_demonstrations(task: PouringTask, queries, kb, seed: int = 0, progres
         if log is not None:
             (bar.write if progress else log)(line)
         results.append((movement_id, q, outcome))
+        bar.update(1)
+    bar.close()
     return results
 
 
@@ -608,18 +616,18 @@ def register_record(subparsers) -> str:
     return "pouring"
 
 
-def render_pour(task: PouringTask, query, out, seed: int = 0, fps: float = 10.0, width: int = 320,
-                height: int = 240) -> dict:
-    """Animated GIF of the teacher's pour at ``query`` (B's Camera, TinyRenderer); returns a summary."""
+def render_pour(task: PouringTask, query, out, seed: int = 0, fps: float = 10.0, width: int = 640,
+                height: int = 480) -> dict:
+    """Animated GIF of the teacher's pour at ``query`` (TinyRenderer, camera on the lip and the glass)."""
     from kinpractice.sim.camera import Camera
+    from kinpractice.tasks.pouring.render import pour_camera
     from kinpractice.tasks.pouring.teacher import guide_pour
 
     q = task.check_query(query)
     frames = []
     with PouringScene(task.config, q[:2], q[2], seed) as scene:
         scene.settle_and_tare()
-        camera = Camera(scene.world, eye_m=(q[0] + 0.75, q[1] - 0.45, 1.3), target_m=(q[0], q[1] + 0.1, 0.97),
-                        width=width, height=height)
+        camera = pour_camera(scene, q[:2], width, height)
         every = max(1, int(round(1.0 / (fps * scene.world.timestep_s))))
         count = {"n": 0}
 
@@ -642,10 +650,24 @@ def render_pour(task: PouringTask, query, out, seed: int = 0, fps: float = 10.0,
 def _run_render(args) -> int:
     task = PouringTask()
     query = parse_query(args.query, task)
-    out = _check_output_path(args.out, ".gif")
     if not (0 < args.fps <= 50):
         raise ValueError(f"--fps must be in (0, 50], got {args.fps}")
-    info = render_pour(task, query, out, seed=args.seed, fps=args.fps)
+    if not (16 <= args.width <= 4096 and 16 <= args.height <= 4096):
+        raise ValueError(f"--width and --height must be 16..4096 pixels, got {args.width}x{args.height}")
+    if args.compare:
+        from kinpractice.experiments.before_after import render_before_after
+
+        if len(args.compare) > 2:
+            raise ValueError(f"--compare takes one or two databases, got {len(args.compare)}")
+        out = _check_output_path(args.out)
+        dbs = list(args.compare) + [None] * (2 - len(args.compare))
+        info = render_before_after(task, dbs[0], dbs[1], query, out, seed=args.seed, fps=args.fps,
+                                   width=2 * args.width, height=args.height)
+        print(f"wrote {out}: before practice {info['before']['glass_l']:.3f} l, after practice "
+              f"{info['after']['glass_l']:.3f} l in the glass (target {TARGET_L} l)")
+        return 0
+    out = _check_output_path(args.out, ".gif")
+    info = render_pour(task, query, out, seed=args.seed, fps=args.fps, width=args.width, height=args.height)
     print(f"wrote {out}: {info['frames']} frames of a {info['duration_s']:.1f} s pour; "
           f"the scale reads {info['glass_l']:.3f} l")
     return 0
@@ -658,6 +680,11 @@ def register_render(subparsers) -> str:
     p.add_argument("--out", required=True, help="output .gif file")
     p.add_argument("--seed", type=int, default=0, help="seed of the teacher (default 0)")
     p.add_argument("--fps", type=float, default=10.0, help="frames per second of the GIF (default 10)")
+    p.add_argument("--width", type=int, default=640, help="image width in pixels (default 640; per pour with --compare)")
+    p.add_argument("--height", type=int, default=480, help="image height in pixels (default 480)")
+    p.add_argument("--compare", nargs="+", metavar="DB", default=None,
+                   help="render the generalized pour before and after practice side by side (.gif or .png): one "
+                        "database grown by practice (before = its demonstrations only), or DB_BEFORE DB_AFTER")
     p.set_defaults(func=_run_render)
     return "pouring"
 
