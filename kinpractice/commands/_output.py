@@ -62,7 +62,7 @@ def output_file(path: str | os.PathLike, option: str = "--out", *, suffix: str |
     return p
 
 
-def output_folder(path: str | os.PathLike, option: str = "--out", *, empty: bool = False) -> Path:
+def output_directory(path: str | os.PathLike, option: str = "--out", *, empty: bool = False) -> Path:
     """Check an output directory before any work: it is a directory or missing, and its parent exists.
 
     The directory itself is not created here (the command creates it when it

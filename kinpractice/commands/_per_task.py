@@ -15,15 +15,17 @@ def register_per_task(subparsers, command: str, help: str, *, modules: tuple[str
     adds its own parser (its own options). A function in ``functions`` (task
     name -> ``func(args) -> exit code``) gets the common options ``--out`` and
     ``--seed``; ``function_help`` is formatted with the task name. For every
-    task, ``--out`` (an output file, ``out_suffix`` if given) and ``--seed``
-    are checked before the task's function runs.
+    task, ``--out`` (an output file, whose directory must exist; with the
+    suffix ``out_suffix`` for the functions) and ``--seed`` are checked before
+    the task's function runs.
     """
     p = subparsers.add_parser(command, help=help)
     tasks = p.add_subparsers(dest="task", metavar="TASK")
     registered = {getattr(importlib.import_module(name), hook)(tasks) for name in modules}
     for name in registered:
         sub = tasks.choices[name]
-        sub.set_defaults(func=_checked(sub.get_default("func"), out_suffix))
+        # The task's own parser checks its own file types (render pouring --compare also writes .png).
+        sub.set_defaults(func=_checked(sub.get_default("func"), None))
     for name, func in sorted(functions.items()):
         if name in registered:
             continue

@@ -7,7 +7,7 @@ import json
 import time
 from pathlib import Path
 
-from kinpractice.commands._output import FILE_RULE, DIRECTORY_RULE, output_file, output_folder
+from kinpractice.commands._output import FILE_RULE, DIRECTORY_RULE, output_file, output_directory
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -85,7 +85,7 @@ def _info(args: argparse.Namespace) -> int:
 def _export(args: argparse.Namespace) -> int:
     from kinpractice.knowledge import KnowledgeBase, export_database
 
-    output_folder(args.directory, "DIR", empty=True)
+    output_directory(args.directory, "DIR", empty=True)
     with KnowledgeBase(args.file, readonly=True) as kb:
         n = len(kb)
         index = export_database(kb, args.directory)

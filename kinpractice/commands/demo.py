@@ -45,13 +45,13 @@ def run(args: argparse.Namespace) -> int:
 
     from kinpractice.primitives import DMP
 
-    from kinpractice.commands._output import check_seed, output_file, output_folder
+    from kinpractice.commands._output import check_seed, output_file, output_directory
 
     out = Path(args.out)
     if out.suffix.lower() == ".png":
         png = output_file(out)
     else:
-        png = output_folder(out) / "dmp_demo.png"
+        png = output_directory(out) / "dmp_demo.png"
     check_seed(args.seed)
     if args.n_basis < 1:
         raise ValueError(f"--n-basis must be a positive integer, got {args.n_basis}")

@@ -66,11 +66,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def _checked(run):
     """``run`` after checking the report folder (``--out``) and ``--seed``, before any work."""
-    from kinpractice.commands._output import check_seed, output_folder
+    from kinpractice.commands._output import check_seed, output_directory
 
     def checked(args: argparse.Namespace) -> int:
         if getattr(args, "out", None) is not None:
-            output_folder(args.out, "--out")
+            output_directory(args.out, "--out")
         if getattr(args, "seed", None) is not None:
             check_seed(args.seed)
         return run(args)

@@ -22,13 +22,9 @@ def _parse_numbers(text: str, n: int, what: str) -> list[float]:
 
 
 def _check_db_path(path) -> None:
-    from pathlib import Path
+    from kinpractice.commands._output import output_file
 
-    p = Path(path)
-    if p.is_dir():
-        raise IsADirectoryError(f"--out {p} is a directory")
-    if not p.parent.exists():
-        raise FileNotFoundError(f"the directory of --out {p} does not exist")
+    output_file(path)
 
 
 def _run(args) -> int:
@@ -49,6 +45,9 @@ def _run(args) -> int:
         task = ThrowingTask()
         query = task.query_space.validate(_parse_numbers(args.query, 2, "D,A (basket distance m, angle rad)"))
     _check_db_path(args.out)
+    from kinpractice.commands._output import check_seed
+
+    check_seed(args.seed)
     problem = display_problem()
     if problem is not None:
         print(f"kinpractice teach: {problem}", file=sys.stderr)
@@ -80,7 +79,8 @@ def register(subparsers) -> None:
                              ("throwing", "D,A: basket distance (m) and angle (rad, 0 ahead, + to the left)")):
         sub = tasks.add_parser(name, help=f"teach a {name} demonstration by hand")
         sub.add_argument("--query", required=True, help=query_help)
-        sub.add_argument("--out", required=True, help="knowledge database file (SQLite), created if missing")
+        sub.add_argument("--out", required=True,
+                         help="knowledge database file (SQLite), created if missing (its directory must exist)")
         sub.add_argument("--seed", type=int, default=0, help="seed of the scene and of the replay (default 0)")
         sub.add_argument("--width", type=int, default=1024, help="GUI window width, pixels (default 1024)")
         sub.add_argument("--height", type=int, default=768, help="GUI window height, pixels (default 768)")

@@ -98,9 +98,9 @@ def _check_db_path(path: Path) -> None:
 
 
 def _check_out_folder(path: Path) -> None:
-    from kinpractice.commands._output import output_folder
+    from kinpractice.commands._output import output_directory
 
-    output_folder(path, "--out")
+    output_directory(path, "--out")
 
 
 # ------------------------------------------------------------------------- collect
