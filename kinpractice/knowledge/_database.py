@@ -382,9 +382,8 @@ class KnowledgeBase:
                 f"database: it has no 'meta' table (its tables: {listed}; expected meta, movements, "
                 "trajectories, state)"
             )
-        meta = {}
-        for key, value in self._conn.execute("SELECT key, value FROM meta").fetchall():
-            meta[_text(key, f"{self.path}: a meta key")] = _text(value, f"{self.path}: meta entry {key!r}")
+        rows = self._conn.execute("SELECT key, value FROM meta").fetchall()
+        meta = dict(rows)
         if meta.get("format") != FORMAT:
             raise KnowledgeBaseError(
                 f"{self.path} is an SQLite database of another application: its meta table says "
@@ -418,6 +417,9 @@ class KnowledgeBase:
                     f"{self.path} is a damaged knowledge database: table {table!r} lacks the columns "
                     f"{', '.join(sorted(missing))}"
                 )
+        for key, value in rows:
+            _text(key, f"{self.path}: a meta key")
+            _text(value, f"{self.path}: meta entry {key!r}")
         if "created" in meta:
             _real_or_none(_float_text(meta["created"]), f"{self.path}: meta entry 'created'")
         self.meta = meta

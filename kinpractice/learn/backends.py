@@ -33,6 +33,14 @@ Ray
   RayBackends open at the same time and shut down (or, for a cluster,
   disconnected from) when the last of them closes.
 
+Faults: a rollout whose Ray worker or node dies is run again elsewhere (up
+to :data:`RAY_MAX_RETRIES` times; rollouts are deterministic in their job,
+so the outcome is the same); past that, :class:`BackendError` says so in one
+line and nothing of the batch is stored, so rerunning the command resumes.
+Worker processes end with the run: pool workers when their parent process
+dies (SIGKILL included) or on Ctrl-C, Ray workers when their node's raylet
+dies (with a local instance, together with the driver).
+
 The task goes into Ray's object store once per ``map_execute`` call, not
 once per rollout. Outcomes are bit-identical to ``SerialBackend``'s for the
 same jobs, as for the process pool; ``tests/test_backends_ray.py`` checks it
@@ -67,6 +75,7 @@ __all__ = [
     "rollout_seed",
     "BACKENDS",
 ]
+
 
 class BackendError(RuntimeError):
     """The backend lost rollouts (a cluster that went away); the command line prints it as one line, exit 1."""
