@@ -51,7 +51,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     from kinpractice.commands._gui import apply_gui_options
     from kinpractice.progress import send_progress_to_stderr
-    from kinpractice.sim.world import close_gui
+    from kinpractice.sim.world import close_gui, set_default_gui
 
     send_progress_to_stderr()
     try:
@@ -69,6 +69,7 @@ def main(argv: list[str] | None = None) -> int:
         return 130
     finally:
         close_gui()
+        set_default_gui(False)
     return int(result or 0)
 
 

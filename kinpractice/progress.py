@@ -95,13 +95,24 @@ class Progress:
         self.close()
 
 
+class _StderrHandler(logging.StreamHandler):
+    """Writes to whatever ``sys.stderr`` is when a line is logged (it may be replaced after setup)."""
+
+    @property
+    def stream(self):
+        return sys.stderr
+
+    @stream.setter
+    def stream(self, value) -> None:
+        pass
+
+
 def send_progress_to_stderr() -> None:
     """Show the ``kinpractice.progress`` log lines on stderr, as plain lines (the command line calls this)."""
-    if any(getattr(h, "_kinpractice_progress", False) for h in logger.handlers):
+    if any(isinstance(h, _StderrHandler) for h in logger.handlers):
         return
-    handler = logging.StreamHandler(sys.stderr)
+    handler = _StderrHandler()
     handler.setFormatter(logging.Formatter("%(message)s"))
-    handler._kinpractice_progress = True
     logger.addHandler(handler)
     logger.setLevel(logging.INFO)
     logger.propagate = False

@@ -73,3 +73,15 @@ def test_reset_logs_the_finished_sub_stage(progress_log):
     bar.close()
     lines = [r.getMessage() for r in progress_log.records]
     assert lines[1].startswith("learn latent/exact: 2/2 it") and lines[2].startswith("learn latent/exact: 4/4 it")
+
+
+def test_the_command_line_prints_stage_lines_on_stderr_when_it_is_not_a_terminal(capsys):
+    from kinpractice.progress import send_progress_to_stderr
+
+    send_progress_to_stderr()
+    send_progress_to_stderr()  # once is enough; a second call adds no second handler
+    with Progress(total=2, desc="demos", unit="demo") as bar:
+        bar.update(2)
+    err = capsys.readouterr().err.splitlines()
+    assert err[0] == "demos: started (0/2 demo)" and err[1].startswith("demos: 2/2 demo in ")
+    assert len(err) == 2 and "\r" not in "".join(err)
