@@ -192,13 +192,13 @@ class ScriptedHand:
     Parameters
     ----------
     link_name : str
-        Arm link grabbed (e.g. ``"arm_left_7_link"``, the wrist).
+        Arm link grabbed (e.g. ``"arm_left_7_link"``, the wrist), at its centre of mass.
     displacement_m : callable t_s -> (3,)
         Where the hand has moved the grabbed point, metres from where it grabbed,
         ``t_s`` seconds after grabbing.
     grab_s, release_s : float
         Session times (seconds since the scene was built) of grabbing and letting go.
-    keys : sequence of (t_s, key)
+    keys_at : sequence of (t_s, key)
         Key presses (characters of :data:`KEYS`) at session times, seconds.
     stiffness_n_m, damping_ns_m : float
         The hand's spring (N/m) and damper (N s/m).
@@ -215,10 +215,9 @@ class ScriptedHand:
     stiffness_n_m: float = 400.0
     damping_ns_m: float = 40.0
     max_force_n: float = 200.0
+    #: Headless hands run as fast as the simulation goes.
     realtime: bool = False
     _grab: np.ndarray | None = field(default=None, repr=False)
-    _scene: object = field(default=None, repr=False)
-    _hook: object = field(default=None, repr=False)
     _offset_s: float = field(default=0.0, repr=False)
     _pending: list = field(default_factory=list, repr=False)
 
@@ -233,7 +232,6 @@ class ScriptedHand:
         self._pending = sorted(self.keys_at)
 
     def attach(self, scene: TeachingScene, t_s: float) -> None:
-        self._scene = scene
         self._grab = None
         # Session time = the world's time plus this offset (a redo builds a new world at 0 s).
         self._offset_s = float(t_s) - scene.world.time_s
@@ -256,7 +254,6 @@ class ScriptedHand:
                 force *= self.max_force_n / n
             c.applyExternalForce(arm.body_id, link, force.tolist(), p.tolist(), c.WORLD_FRAME)
 
-        self._hook = pull
         scene.world.add_pre_step(pull)
 
     def keys(self, scene: TeachingScene, t_s: float) -> list[str]:
