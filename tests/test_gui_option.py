@@ -92,6 +92,7 @@ def xvfb_display():
         proc.wait(10)
 
 
+@pytest.mark.gui
 def test_record_throwing_with_gui_under_xvfb_gives_the_same_demonstration(xvfb_display, tmp_path):
     """The teacher's guiding runs in the GUI client; the stored demonstration is bit for bit the DIRECT one."""
     from kinpractice.knowledge import KnowledgeBase

@@ -87,6 +87,7 @@ class _Lines:
                 return line
 
 
+@pytest.mark.gui
 def test_teach_pouring_in_the_gui_by_mouse(xvfb, tmp_path):
     from kinpractice.knowledge import KnowledgeBase
     from kinpractice.tasks.pouring.by_hand import flange_pixel, pouring_view
@@ -106,28 +107,30 @@ def test_teach_pouring_in_the_gui_by_mouse(xvfb, tmp_path):
 
     try:
         lines = _Lines(proc.stdout)
-        lines.wait_for("ready:", 120)
+        lines.wait_for("ready:", 300)
         window = xdo("search", "--name", "Bullet").split()[0]
         task = PouringTask()
         u, v = flange_pixel(task, QUERY, WIDTH, HEIGHT)
         xdo("mousemove", "--window", window, int(u), int(v))
         xdo("key", "r")
-        lines.wait_for("recording", 30)
-        # Drag to the left of the screen by 120 px in 12 moves; the session runs slower than
-        # real time here, so each position is held long enough for the picking constraint to follow.
+        lines.wait_for("recording...", 60)
+        # Drag to the left of the screen by 120 px in 12 moves, then hold the mouse there until
+        # the take is 0.5 s long in simulated time (the session prints it): under Xvfb on a loaded
+        # machine the simulation runs many times slower than real time, and the picking
+        # constraint needs a few tenths of a simulated second to pull the arm to the mouse.
         drag_px = np.array([-120.0, 0.0])
         xdo("mousedown", "1")
         for k in range(1, 13):
             xdo("mousemove", "--window", window, int(u + drag_px[0] * k / 12), int(v + drag_px[1] * k / 12))
-            time.sleep(0.25)
-        time.sleep(1.0)
+            time.sleep(0.05)
+        lines.wait_for("recording 0.5 s", 240)
         xdo("mouseup", "1")
         xdo("key", "r")
-        lines.wait_for("S saves", 60)
+        lines.wait_for("S saves", 240)
         xdo("key", "s")
-        lines.wait_for("saved as movement", 90)
+        lines.wait_for("saved as movement", 120)
         xdo("key", "q")
-        lines.wait_for("demonstration(s) saved", 30)
+        lines.wait_for("demonstration(s) saved", 60)
         assert proc.wait(30) == 0
     finally:
         if proc.poll() is None:

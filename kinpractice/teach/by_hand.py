@@ -453,7 +453,12 @@ def _session(holder, make_scene, hand, recorder, result, poll_every_s, max_sessi
                 result.stopped_by = "quit"
                 break
             if state == "recording" and steps % (4 * poll_every) == 0:
-                overlay.show("status", f"recording {t_rec:.1f} s... R stops it")
+                text = f"recording {t_rec:.1f} s... R stops it"
+                # Every half second of the take goes to the log and the terminal too.
+                if int(t_rec / 0.5 + 1e-9) > int((t_rec - 4 * poll_every * dt) / 0.5 + 1e-9):
+                    say("status", text)
+                else:
+                    overlay.show("status", text)
         world.step()
         steps += 1
         session_t += dt
