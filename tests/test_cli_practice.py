@@ -25,8 +25,10 @@ def demo_db(tmp_path_factory):
 
 
 def practice_argv(db, n=3):
+    # "any-rollout" acceptance: within the small budget that keeps this test fast, the paper's order
+    # (only step-5 evaluations accepted) adds no movement at these points, and resuming is the point here.
     return ["practice", "reach3", "--db", str(db), "--add", str(n), "--backend", "serial", "--seed", "4",
-            "--method", "lwr", "--threshold", "0.85", "--max-executions", "20"]
+            "--method", "lwr", "--threshold", "0.85", "--max-executions", "20", "--acceptance", "any-rollout"]
 
 
 def snapshot(db):
@@ -146,3 +148,13 @@ def test_c_level_stdout_is_moved_to_stderr(capfd):
     out, err = capfd.readouterr()
     assert out == '{"clean": true}\n'
     assert "argv[0]=" in err and "python print" in err
+
+
+def test_ideal_on_a_task_without_sensor_model_exits_2(tmp_path, demo_db, capsys):
+    db = tmp_path / "d.db"
+    shutil.copy(demo_db, db)
+    assert main(["practice", "reach3", "--db", str(db), "--add", "1", "--backend", "serial", "--ideal"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "has no sensor model to switch off" in err[0]
+    with KnowledgeBase(db, readonly=True) as kb:
+        assert kb.count("reach3", "practice") == 0

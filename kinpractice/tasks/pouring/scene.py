@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 from kinpractice.sim._silence import import_pybullet
 
-from kinpractice.primitives.quaternion import quaternion_from_matrix
+from kinpractice.primitives.quaternion import quaternion_from_matrix, wxyz_from_matrices, xyzw_from_wxyz
 from kinpractice.tasks.pouring import particles as pt
 from kinpractice.tasks.pouring.bottle import bottle_com_in_bottle_frame_m, create_bottle, set_bottle_mass
 from kinpractice.tasks.pouring.glass import GlassShape, Scale, ScaleShape, create_glass, glass_contents_mask
@@ -65,9 +65,25 @@ def configure_client(client: int, time_step_s: float = DEFAULT_TIME_STEP_S, solv
     ))
 
 
-def add_table(client: int, table_center_xy=(0.6, 0.0), table_half_xy=(0.5, 0.6), table_top_z_m: float = 0.75) -> int:
-    """A static table box standing on z = 0; returns its body id."""
+def add_table(client: int, table_center_xy=(0.6, 0.0), table_half_xy=(0.5, 0.6), table_top_z_m: float = 0.75,
+              *, urdf: bool | None = None) -> int:
+    """A static table box standing on z = 0; returns its body id.
+
+    ``urdf``: load ``kinpractice/robots/table.urdf`` (the same body, tested);
+    None: when the size is the pouring task's, which the file holds.
+    """
     half = [table_half_xy[0], table_half_xy[1], 0.5 * table_top_z_m]
+    from kinpractice.robots.generate import table_size
+
+    same_size = (tuple(float(v) for v in table_half_xy), float(table_top_z_m)) == table_size()
+    if urdf is None:
+        urdf = same_size
+    if urdf:
+        if not same_size:
+            raise ValueError(f"table.urdf holds the table of size {table_size()}, not {table_half_xy}, {table_top_z_m}")
+        from kinpractice.robots import load
+
+        return load(client, "table", [table_center_xy[0], table_center_xy[1], 0.5 * table_top_z_m])
     table = p.createMultiBody(
         0.0,
         p.createCollisionShape(p.GEOM_BOX, halfExtents=half, physicsClientId=client),
@@ -270,6 +286,8 @@ class PouringPhysics:
         self.settle_speed_m_s, self.settle_time_s = float(settle_speed_m_s), float(settle_time_s)
         self.glass_empty_mass_kg = p.getDynamicsInfo(glass_body, -1, physicsClientId=client)[0]
         self._glass_rest_pose = None
+        #: Spilled units that landed on the scale's pan (frozen with no mass: the scale does not feel them).
+        self.spilled_on_pan_units = 0
         self.bottle_com_local_m = bottle_com_in_bottle_frame_m(bottle_shape, hollow=(mode == "particles"))
         if mode == "reduced":
             self.pool.ignore_collisions_with(bottle_body, -1)
@@ -426,16 +444,29 @@ class PouringPhysics:
             return
         flying = moving[is_flying]
         touched = set()
+        on_pan = set()
         for g in self.ground_bodies:
             for c in p.getContactPoints(bodyA=g, physicsClientId=self.client):
                 i = pool.index_of(c[2])
                 if i is not None:
                     touched.add(i)
-        spill = (rest_time[is_flying] >= self.rest_spill_s) | (pos[new == pt.FLIGHT, 2] < -0.5)
+                    if g == self.scale.pan:
+                        on_pan.add(i)
+        flying_pos = pos[new == pt.FLIGHT]
+        spill = (rest_time[is_flying] >= self.rest_spill_s) | (flying_pos[:, 2] < -0.5)
         if touched:
             spill |= np.array([int(i) in touched for i in flying], dtype=bool)
-        for i in flying[spill]:
+        for i, at in zip(flying[spill], flying_pos[spill]):
             pool.spill(int(i))
+            if int(i) in on_pan or self._rests_on_pan(at):
+                self.spilled_on_pan_units += 1
+
+    def _rests_on_pan(self, position_m) -> bool:
+        """True for a point within a particle diameter above the pan's top, inside its radius."""
+        cx, cy, top = self.scale.pan_top_xyz_m
+        radial = np.hypot(position_m[0] - cx, position_m[1] - cy)
+        height = position_m[2] - top
+        return bool(radial <= self.scale.shape.pan_radius_m and -0.001 <= height <= 2.0 * self.pool.radius_m + 0.001)
 
     def _glass_moved(self, gpos, gorn) -> bool:
         pos0, orn0 = self._glass_rest_pose
@@ -521,24 +552,9 @@ def _tilt_from_quat_xyzw(orn) -> float:
 def _pybullet_quat_from_matrix(rot: np.ndarray) -> list[float]:
     """Rotation matrix -> quaternion in pybullet's (x, y, z, w) order, for the pybullet call only.
 
-    Shepperd's method; scipy (``primitives.quaternion.quaternion_from_matrix``)
-    costs ~20x more per call, too much once per physics step.
+    The rotation kernel (Shepperd's method, no scipy: once per physics step).
     """
-    m = rot
-    tr = m[0, 0] + m[1, 1] + m[2, 2]
-    if tr > 0:
-        s = 2.0 * np.sqrt(tr + 1.0)
-        q = [(m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s, 0.25 * s]
-    elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
-        s = 2.0 * np.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2])
-        q = [0.25 * s, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s, (m[2, 1] - m[1, 2]) / s]
-    elif m[1, 1] > m[2, 2]:
-        s = 2.0 * np.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2])
-        q = [(m[0, 1] + m[1, 0]) / s, 0.25 * s, (m[1, 2] + m[2, 1]) / s, (m[0, 2] - m[2, 0]) / s]
-    else:
-        s = 2.0 * np.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1])
-        q = [(m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, 0.25 * s, (m[1, 0] - m[0, 1]) / s]
-    return [float(v) for v in q]
+    return xyzw_from_wxyz(wxyz_from_matrices(rot)).tolist()
 
 
 def tilt_rotation(theta_rad: float) -> np.ndarray:
