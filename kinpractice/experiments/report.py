@@ -19,7 +19,6 @@ import base64
 import html
 import json
 import os
-import tempfile
 from pathlib import Path
 from typing import Any, Iterable, Mapping
 
@@ -276,8 +275,8 @@ def write_report(summary: Mapping[str, Any], figures: Mapping[str, Any] | Iterab
               html.escape(json.dumps(summary, indent=1)), "</pre></details>", "</body></html>"]
     text = "\n".join(p for p in parts if p)
     out_path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=out_path.parent, prefix=f".{out_path.name}.", suffix=".tmp")
-    with os.fdopen(fd, "w", encoding="utf-8") as fh:
-        fh.write(text)
+    # Written beside the target and renamed over it (atomic); a plain open keeps the usual file mode.
+    tmp = out_path.with_name(f".{out_path.name}.{os.getpid()}.tmp")
+    tmp.write_text(text, encoding="utf-8")
     os.replace(tmp, out_path)
     return out_path

@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import math
 import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from xml.sax.saxutils import escape
@@ -419,9 +418,8 @@ def write_all(directory: Path = ROBOTS_DIR) -> list[Path]:
     paths = []
     for name, text in scene_urdfs().items():
         path = directory / f"{name}.urdf"
-        fd, tmp = tempfile.mkstemp(dir=directory, prefix=f".{name}.", suffix=".tmp")
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
+        tmp = directory / f".{name}.{os.getpid()}.tmp"
+        tmp.write_text(text, encoding="utf-8")
         os.replace(tmp, path)
         paths.append(path)
     return paths
