@@ -158,3 +158,16 @@ def test_throwing_bodies_match_the_code_built_spoon_and_ball(client):
         assert bc.getCollisionShapeData(ball, -1)[0][3][0] == sc.ball_radius_m
     finally:
         bc.disconnect()
+
+
+def test_the_pouring_scene_is_built_from_the_files():
+    from kinpractice.tasks.pouring.task import PouringScene, PouringTask
+
+    task = PouringTask()
+    with PouringScene(task.config, (0.5, 0.15), 0.5, seed=0, renderable=False) as scene:
+        cid = scene.world.client_id
+        names = {p.getBodyInfo(b, physicsClientId=cid)[1].decode() for b in range(p.getNumBodies(physicsClientId=cid))}
+        assert {"kinpractice_bottle", "kinpractice_scale_base", "kinpractice_scale_pan", "kinpractice_table"} <= names
+        # The glass stays code-built (see create_glass): a pybullet-made body has no URDF robot name.
+        assert "kinpractice_glass" not in names
+        assert p.getBodyInfo(scene.bottle_body, physicsClientId=cid)[1] == b"kinpractice_bottle"
