@@ -283,7 +283,7 @@ def scale_pan_urdf(shape=None) -> str:
 
 def table_size() -> tuple[tuple[float, float], float]:
     """The pouring task's table: half extents (x, y) and the height of its top, metres."""
-    from kinpractice.tasks.pouring.task import PouringConfig
+    from kinpractice.tasks.pouring.config import PouringConfig
 
     cfg = PouringConfig()
     return (float(cfg.table_half_xy_m[0]), float(cfg.table_half_xy_m[1])), float(cfg.table_top_z_m)

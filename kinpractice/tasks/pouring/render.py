@@ -39,16 +39,16 @@ def render_execution(task, dmp, query, seed: int = 0, fps: float = 10.0, width: 
     scale reading (litres) and the movement's duration (seconds). This is a
     picture: the reward is :meth:`PouringTask.execute`'s business.
     """
-    from kinpractice.tasks.pouring.task import PouringScene
+    from kinpractice.tasks.pouring.rig import PouringScene
 
     q = task.check_query(query)
     home = task.home_joint_angles()
     cfg = task.config
     traj = dmp.rollout(dt=cfg.dmp_dt_s, duration=dmp.tau, y0=home)
     frames = []
-    with PouringScene(cfg, q[:2], q[2], seed) as scene:
+    with PouringScene(cfg, q[:2], q[2], seed, sensors=task.sensor_model) as scene:
         scene.settle_and_tare()
-        camera = pour_camera(scene, q[:2], width, height)
+        camera = pour_camera(scene, scene.glass_xy_m, width, height)
         every = max(1, int(round(1.0 / (fps * scene.world.timestep_s))))
         count = {"n": 0}
 

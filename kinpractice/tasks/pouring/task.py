@@ -352,7 +352,7 @@ def render_pour(task: PouringTask, query, out, seed: int = 0, fps: float = 10.0,
     frames = []
     with PouringScene(task.config, q[:2], q[2], seed, sensors=task.sensor_model) as scene:
         scene.settle_and_tare()
-        camera = pour_camera(scene, q[:2], width, height)
+        camera = pour_camera(scene, scene.glass_xy_m, width, height)
         every = max(1, int(round(1.0 / (fps * scene.world.timestep_s))))
         count = {"n": 0}
 
