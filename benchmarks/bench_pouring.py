@@ -20,7 +20,11 @@ Rows:
   the DMP fitted to the teacher's demonstration at a corner query, what every
   learner's rollout costs. ``cpu_s_min`` is the best of ``--execute-repeats``
   identical rollouts (deterministic), the least disturbed by other processes;
-  ``sim_s`` counts the physics steps of one more, untimed, execution.
+  ``sim_s`` counts the physics steps of one more, untimed, execution. Its
+  ``bare_scene`` is the baseline measured in the same run: the same scene
+  built and stepped as many times with the arm holding still
+  (``cpu_ratio_to_bare_stepping``). The task runs with its default (noisy)
+  sensor models.
 
 ``sim_s_per_cpu_s`` divides by this process's CPU time: on a shared machine it
 is the rate one free core would give; ``sim_s_per_wall_s`` is what this run saw.
@@ -205,6 +209,7 @@ def task_execute_rollout(volume_l: float, repeats: int, seed: int = 0):
         raise RuntimeError("PouringTask.execute is not deterministic for one seed: the timing rows are not comparable")
     sim_s = steps["n"] * task.config.timestep_s
     cpu_min, wall_min = min(cpu), min(wall)
+    bare = bare_scene_stepping(task, query, steps["n"], repeats, seed)
     return {
         "query": query.tolist(), "seed": seed, "demonstration_cpu_s": round(demo_cpu, 3),
         "reward": out.reward, "failure": out.failure,
@@ -213,7 +218,30 @@ def task_execute_rollout(volume_l: float, repeats: int, seed: int = 0):
         "repeats": repeats, "cpu_s": [round(c, 3) for c in cpu], "cpu_s_min": round(cpu_min, 3),
         "cpu_s_median": round(float(np.median(cpu)), 3), "wall_s_min": round(wall_min, 3),
         "sim_s_per_cpu_s": round(sim_s / cpu_min, 2), "sim_s_per_wall_s": round(sim_s / wall_min, 2),
+        "sensors": task.sensor_model.name, "bare_scene": bare,
+        "cpu_ratio_to_bare_stepping": round(cpu_min / bare["cpu_s_min"], 3),
     }
+
+
+def bare_scene_stepping(task, query, n_steps: int, repeats: int, seed: int = 0) -> dict:
+    """The baseline of ``task_execute``: build the same scene and step it ``n_steps`` times, the arm holding.
+
+    Same world, arm, bottle, glass and scale, the same physics callbacks (the liquid stays in the
+    upright bottle, so nothing is released): what any rollout of this scene costs before the
+    movement, the liquid and the sensors' reading add theirs.
+    """
+    from kinpractice.tasks.pouring.rig import PouringScene
+
+    cpu = []
+    for _ in range(repeats):
+        c0 = time.process_time()
+        with PouringScene(task.config, query[:2], query[2], seed, renderable=False, sensors=task.sensor_model) as sc:
+            sc.arm.hold()
+            sc.world.step(int(n_steps))
+        cpu.append(time.process_time() - c0)
+    sim_s = n_steps * task.config.timestep_s
+    return {"physics_steps": int(n_steps), "sim_s": round(sim_s, 3), "cpu_s": [round(c, 3) for c in cpu],
+            "cpu_s_min": round(min(cpu), 3), "sim_s_per_cpu_s": round(sim_s / min(cpu), 2)}
 
 
 def main() -> None:
