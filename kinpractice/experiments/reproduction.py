@@ -73,7 +73,7 @@ def format_summary(summary: dict, out: Path) -> str:
             lines.append(f"    mean {k:<18} {paper[k]['before']:>10.3f} l -> {paper[k]['after']:.3f} l")
     if "executions_per_new_movement" in paper:
         lines.append(f"    about {paper['executions_per_new_movement']} executions per new movement")
-    lines.append(f"  report: {out / 'summary.json'}; database: {out / summary['database']}")
+    lines.append(f"  report: {out / 'report.html'}; summary: {out / 'summary.json'}; database: {out / summary['database']}")
     lines.append("  figures: " + ", ".join(str(out / p) for p in summary["figures"].values()))
     lines.append(f"  wall time {summary['wall_time_s']:.0f} s")
     return "\n".join(lines)
@@ -89,7 +89,8 @@ def seed_a_reproduction(experiment_name: str, help: str, n_new: int, n_new_quick
                             help=f"{n_new_quick} new movements instead of {n_new} and fewer test queries "
                             "(minutes on 2 cores)")
         parser.add_argument("--out", type=Path, default=Path(f"reproduce-{experiment_name}"),
-                            help=f"report folder (default: ./reproduce-{experiment_name}); a rerun continues in it")
+                            help=f"report folder (default: ./reproduce-{experiment_name}; created if missing, its parent "
+                            "directory must exist); a rerun continues in it")
         parser.add_argument("--add", type=int, default=None, metavar="N",
                             help=f"new movements to practise (default {n_new}, with --quick {n_new_quick})")
         parser.add_argument("--demos", type=Path, default=None, metavar="DB",
