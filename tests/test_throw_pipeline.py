@@ -288,8 +288,10 @@ def test_exploration_noise_columns_and_arm_modes_need_the_arm():
         T.exploration_noise(task, theta0, task.demo_tau_s, T.ExplorationConfig(sigma_elbow_amplitude=0.05))
     with pytest.raises(ValueError, match="decay"):
         T.ExplorationConfig(decay=0.0).validate()
-    # Per-task defaults: the pybullet task explores its arm modes, the stand-in does not.
-    assert T.ExplorationConfig.for_task("throwing").uses_arm_modes
+    # Per-task defaults: the pybullet task explores generically (the arm modes are a named
+    # option), the stand-in too.
+    assert not T.ExplorationConfig.for_task("throwing").uses_arm_modes
+    assert T.ExplorationConfig.for_task("throwing_arm_modes").uses_arm_modes
     assert not T.ExplorationConfig.for_task("synthetic").uses_arm_modes
     assert T.ExplorationConfig.for_task("synthetic", sigma_weights=None).sigma_weights == 0.1
 
@@ -322,5 +324,5 @@ def test_arm_modes_turn_and_lengthen_the_real_throw():
     d_el, a_el = landing(theta0 + 0.1 * modes["elbow_amplitude"])
     assert 0.1 < a_yaw - a0 < 0.4
     assert 0.08 < d_el - d0 < 0.32
-    M = T.exploration_noise(task, theta0, tau, T.ExplorationConfig.for_task("throwing"))
+    M = T.exploration_noise(task, theta0, tau, T.ExplorationConfig.for_task("throwing_arm_modes"))
     assert M.shape == (164, 166)

@@ -186,13 +186,16 @@ class ExplorationConfig:
         return self
 
 
-#: Exploration per task. The pybullet throw: the two arm modes (0.08 rad of shoulder yaw
-#: turns the landing by 0.06-0.16 rad, 0.06 of elbow amplitude moves it by ~0.1 m) plus weight
-#: noise small enough (0.005) to fail almost never; see :class:`ExplorationConfig`.
+#: Exploration per task. The pybullet throw (arm in the physics): generic Gaussian noise on
+#: all six dimensions' weights (0.01 of each one's largest) and the goal pose (1 mm, 2 mrad):
+#: 1.3 % of the throws fail and the landing moves by 0.43 m on average
+#: (scenarios/throw_exploration_room.py, 3 x 100 throws). The hand-designed arm modes stay
+#: available as the named option ``"throwing_arm_modes"``; see :class:`ExplorationConfig`.
 #: The numpy stand-in has no arm, no limits and moves less per unit noise.
 DEFAULT_EXPLORATION = {
-    "throwing": {"sigma_weights": 0.005, "sigma_goal_m": 0.0, "sigma_goal_rad": 0.0,
-                 "sigma_shoulder_yaw_rad": 0.08, "sigma_elbow_amplitude": 0.06},
+    "throwing": {"sigma_weights": 0.01, "sigma_goal_m": 0.001, "sigma_goal_rad": 0.002},
+    "throwing_arm_modes": {"sigma_weights": 0.005, "sigma_goal_m": 0.0, "sigma_goal_rad": 0.0,
+                           "sigma_shoulder_yaw_rad": 0.08, "sigma_elbow_amplitude": 0.06},
     "throwing_synthetic": {"sigma_weights": 0.1},
     "synthetic": {"sigma_weights": 0.1},
 }
