@@ -28,7 +28,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("task", choices=sorted(EXPERIMENTS), help="task to practise")
-    parser.add_argument("--db", type=Path, required=True, help="knowledge database with the demonstrations; grows in place")
+    parser.add_argument("--db", type=Path, required=True, help="knowledge database with the demonstrations (must exist); grows in place")
     parser.add_argument("--add", type=int, required=True, metavar="N", help="number of new query points to practise (the paper: 40)")
     add_search_options(parser)
     parser.add_argument("--run", default="practice", help="name of the run in the database (default: practice)")
@@ -48,6 +48,22 @@ def add_search_options(parser: argparse.ArgumentParser) -> None:
                         help="budget of task executions per new movement (default: the task's, 40)")
     parser.add_argument("--threshold", type=float, default=None, metavar="R",
                         help="accept a movement whose terminal reward R reaches this (default: the task's)")
+    parser.add_argument("--acceptance", choices=("paper", "any-rollout"), default=None,
+                        help="which executions may be accepted: the step-5 evaluation only, in the paper's order "
+                        "(default), or also an exploratory rollout that reaches the threshold")
+    add_sensor_option(parser)
+
+
+def add_sensor_option(parser: argparse.ArgumentParser) -> None:
+    """``--ideal``: the task's sensor noise and trial-to-trial variation switched off."""
+    parser.add_argument("--ideal", action="store_true",
+                        help="ideal sensors and identical trials (default: the task's noisy sensor and world models)")
+
+
+def apply_sensor_option(experiment, args: argparse.Namespace) -> None:
+    """Switch the experiment's task to ideal sensors when ``--ideal`` was given."""
+    if getattr(args, "ideal", False):
+        experiment.use_ideal_sensors()
 
 
 def search_config(experiment, args: argparse.Namespace):
@@ -57,6 +73,8 @@ def search_config(experiment, args: argparse.Namespace):
         overrides["max_executions"] = args.max_executions
     if args.threshold is not None:
         overrides["threshold"] = args.threshold
+    if getattr(args, "acceptance", None) is not None:
+        overrides["acceptance"] = args.acceptance
     cfg = experiment.search_config(**overrides)
     cfg.validate()
     return cfg
@@ -74,11 +92,18 @@ def run(args: argparse.Namespace, callback=None) -> int:
     from kinpractice.experiments.practice import practice
     from kinpractice.knowledge import KnowledgeBase
 
+    from kinpractice.commands._output import check_seed, output_file
+
     experiment = get_experiment(args.task)
+    apply_sensor_option(experiment, args)
     cfg = search_config(experiment, args)
     check_workers(args)
+    check_seed(args.seed)
     if args.add < 1:
         raise ValueError(f"--add must be a positive number of new movements, got {args.add}")
+    if not args.run.strip() or ":" in args.run:
+        raise ValueError(f"--run must be a non-empty name without ':', got {args.run!r}")
+    output_file(args.db, "--db", must_exist=True)
     with KnowledgeBase(args.db) as kb, stdout_to_stderr():
         task = experiment.make_task()
         result = practice(experiment, task, kb, args.add, method=args.method, config=cfg, seed=args.seed,

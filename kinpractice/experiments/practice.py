@@ -81,7 +81,9 @@ def practice(
     run : str
         Run name; the progress lives in the state table under ``"<run>:<task>"``.
     progress : bool, optional
-        Show the tqdm bar on stderr; None shows it when stderr is a terminal.
+        False: no progress report; otherwise a tqdm bar on stderr when it is a
+        terminal, one log line at the start and the end when it is not
+        (:class:`kinpractice.progress.Progress`).
     callback : callable, optional
         Called with every :class:`~kinpractice.learn.ExpansionProgress` after
         the bar is updated (the point is already committed: raising there,
@@ -91,12 +93,13 @@ def practice(
     -------
     ExpansionResult
     """
-    from tqdm import tqdm
-
     from kinpractice.learn import expand_database, make_backend
+    from kinpractice.progress import Progress
 
     if int(n_new) != n_new or n_new < 1:
         raise ValueError(f"the number of new movements must be a positive integer, got {n_new!r}")
+    if isinstance(seed, bool) or int(seed) != seed or seed < 0:
+        raise ValueError(f"the run seed must be a non-negative integer, got {seed!r}")
     cfg = config if config is not None else experiment.search_config()
     cfg.validate()
     check_practice_database(kb, task.name, method)
@@ -113,12 +116,17 @@ def practice(
     state = kb.get_state(f"{run}:{task.name}") or {}
     done = int(state.get("next", 0))
     history = state.get("history", [])
-    if recorded is None:
-        kb.set_state(key, options)
+    # The backend is made before the options are stored, so one that cannot start stores nothing.
     runner = make_backend(backend, workers) if isinstance(backend, str) else backend
-    show = sys.stderr.isatty() if progress is None else bool(progress)
-    bar = tqdm(total=int(n_new), initial=min(done, int(n_new)), desc=f"practice {task.name}", unit="movement",
-               disable=not show, file=sys.stderr, dynamic_ncols=True)
+    if recorded is None:
+        try:
+            kb.set_state(key, options)
+        except BaseException:
+            if isinstance(backend, str):
+                runner.close()
+            raise
+    bar = Progress(total=int(n_new), initial=min(done, int(n_new)), desc=f"practice {task.name}", unit="movement",
+                   enabled=progress is not False, file=sys.stderr)
     if history:
         bar.set_postfix_str(_postfix(int(state.get("total_executions", 0)), history[-1]["reward"],
                                      sum(e["accepted"] for e in history)))

@@ -73,7 +73,7 @@ def format_summary(summary: dict, out: Path) -> str:
             lines.append(f"    mean {k:<18} {paper[k]['before']:>10.3f} l -> {paper[k]['after']:.3f} l")
     if "executions_per_new_movement" in paper:
         lines.append(f"    about {paper['executions_per_new_movement']} executions per new movement")
-    lines.append(f"  report: {out / 'summary.json'}; database: {out / summary['database']}")
+    lines.append(f"  report: {out / 'report.html'}; summary: {out / 'summary.json'}; database: {out / summary['database']}")
     lines.append("  figures: " + ", ".join(str(out / p) for p in summary["figures"].values()))
     lines.append(f"  wall time {summary['wall_time_s']:.0f} s")
     return "\n".join(lines)
@@ -89,7 +89,8 @@ def seed_a_reproduction(experiment_name: str, help: str, n_new: int, n_new_quick
                             help=f"{n_new_quick} new movements instead of {n_new} and fewer test queries "
                             "(minutes on 2 cores)")
         parser.add_argument("--out", type=Path, default=Path(f"reproduce-{experiment_name}"),
-                            help=f"report folder (default: ./reproduce-{experiment_name}); a rerun continues in it")
+                            help=f"report folder (default: ./reproduce-{experiment_name}; created if missing, its parent "
+                            "directory must exist); a rerun continues in it")
         parser.add_argument("--add", type=int, default=None, metavar="N",
                             help=f"new movements to practise (default {n_new}, with --quick {n_new_quick})")
         parser.add_argument("--demos", type=Path, default=None, metavar="DB",
@@ -101,12 +102,13 @@ def seed_a_reproduction(experiment_name: str, help: str, n_new: int, n_new_quick
     def run(args: argparse.Namespace) -> int:
         import json
 
-        from kinpractice.commands.practice import check_workers, search_config
+        from kinpractice.commands.practice import apply_sensor_option, check_workers, search_config
         from kinpractice.experiments import get_experiment
         from kinpractice.experiments.console import stdout_to_stderr
         from kinpractice.experiments.pipeline import reproduce_seed_a
 
         experiment = get_experiment(experiment_name)
+        apply_sensor_option(experiment, args)
         cfg = search_config(experiment, args)
         check_workers(args)
         if args.demos is not None and not args.demos.is_file():
