@@ -190,7 +190,7 @@ class ArmWithSpoon:
     arm: object
     body_id: int
     joint_indices: list
-    hinge_joint: int
+    hinge_joint: int | None
     handle_link: int
     cup_link: int
     effort_limits: np.ndarray
@@ -215,13 +215,14 @@ class ArmWithSpoon:
         names = {client.getJointInfo(body, j)[1].decode(): j for j in range(client.getNumJoints(body))}
         # The handle is merged into the last arm link, the cup hangs on the hinge.
         handle = arm.link_index(ARM_JOINTS[-1].replace("_joint", "_link"))
-        cup = arm.link_index(SPOON_CUP_LINK)
+        # A rigid spoon's cup is on a fixed joint: merged into the last arm link too.
+        cup = arm.link_index(SPOON_CUP_LINK) if spec.elastic else handle
         self = cls(arm=arm, body_id=body, joint_indices=list(arm.joint_indices),
-                   hinge_joint=names.get(SPOON_HINGE_JOINT, cup), handle_link=handle, cup_link=cup,
+                   hinge_joint=names.get(SPOON_HINGE_JOINT), handle_link=handle, cup_link=cup,
                    effort_limits=arm.effort_limits.copy(), velocity_limits=arm.velocity_limits.copy(), spec=spec)
         for j in range(-1, client.getNumJoints(body)):
             client.setCollisionFilterGroupMask(body, j, ARM_GROUP, ARM_MASK)
-        for link in (handle, cup):
+        for link in sorted({handle, cup}):
             client.changeDynamics(body, link, lateralFriction=SPOON_FRICTION, restitution=0.0, rollingFriction=0.0,
                                   spinningFriction=0.0)
         # The hinge is passive: the default velocity motor would hold it rigid.

@@ -220,8 +220,8 @@ def _arm_tracking(rec: ThrowRecord, states, arm_q, positions_m, effort_limits, n
     """
     from kinpractice.tasks.throwing.arm_path import default_spoon_chain, fk_batch, spoon_chain
 
-    q = np.array([[st[0] for st in row] for row in states], dtype=float)
-    tau = np.array([[st[3] for st in row] for row in states], dtype=float)
+    q = np.array([[st[0] for st in row[:7]] for row in states], dtype=float)
+    tau = np.array([[st[3] for st in row[:7]] for row in states], dtype=float)
     m = q.shape[0]
     q_des = np.concatenate([np.broadcast_to(arm_q[0], (n_settle, 7)), arm_q[1:]])[:m]
     p_des = np.concatenate([np.broadcast_to(positions_m[0], (n_settle, 3)), positions_m[1:]])[:m]
@@ -413,6 +413,10 @@ def simulate_throw(
         drive_q, drive_qd = arm_q, arm_qd
         get_states = pb.getJointStates
         arm_states = []
+        # One read per step: the arm's joints and the hinge after the step, which is the
+        # hinge state the next step's spring torque needs (the same numbers a read before it gives).
+        read_joints = list(holder_joints) + ([hinge_joint] if s.elastic else [])
+        state = get_states(sid, read_joints, cid)
     else:
         holder_joints, position_control = HOLDER_JOINTS, spoon.position_control
         forces, kp, kd = spoon.motor_forces, spoon.motor_position_gains, spoon.motor_velocity_gains
@@ -431,11 +435,12 @@ def simulate_throw(
     n_settle = int(round(scene.settle_s / dt))
     for _ in range(n_settle):
         if elastic:
-            phi, dphi = get_joint(sid, hinge_joint, cid)[:2]
+            phi, dphi = state[7][:2] if by_arm else get_joint(sid, hinge_joint, cid)[:2]
             set_motor(sid, hinge_joint, torque, force=-k * (phi - phi0) - c_settle * dphi, physicsClientId=cid)
         step(cid)
         if by_arm:
-            arm_states.append(get_states(sid, holder_joints, cid))
+            state = get_states(sid, read_joints, cid)
+            arm_states.append(state)
     n_motion = positions_m.shape[0]
     half = 0.5 * s.handle_length_m
     n_max = n_motion + int(round(scene.max_flight_s / dt))
@@ -517,14 +522,16 @@ def simulate_throw(
             tracking = float(np.linalg.norm(spoon.tool_pose()[0] - positions_m[i]))
         if elastic:
             # The hinge spring-damper of Spoon.apply_spring, inlined.
-            phi, dphi = get_joint(sid, hinge_joint, cid)[:2]
+            phi, dphi = state[7][:2] if by_arm else get_joint(sid, hinge_joint, cid)[:2]
             set_motor(sid, hinge_joint, torque, force=-k * (phi - phi0) - c_hinge * dphi, physicsClientId=cid)
             hinge.append(phi)
         else:
             hinge.append(0.0)
         step(cid)
-        if by_arm and i + 1 < n_motion:
-            arm_states.append(get_states(sid, holder_joints, cid))
+        if by_arm:
+            state = get_states(sid, read_joints, cid)
+            if i + 1 < n_motion:
+                arm_states.append(state)
         p = get_pose(ball, cid)[0]
         ball_p.append(p)
         ball_v.append(get_vel(ball, cid)[0])
