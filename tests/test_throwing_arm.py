@@ -120,7 +120,8 @@ def test_merged_hand_has_the_dynamics_of_the_unmerged_arm():
         qdd = [0.5, -0.3, 1.0, 2.0, 0.3, -0.7, 1.1, 0.4]
         out = []
         for path in (tmp, arm_with_spoon_urdf_path(spec)):
-            b = pb.loadURDF(path, [0, 0, 1], useFixedBase=True, flags=pb.URDF_USE_INERTIA_FROM_FILE, physicsClientId=cid)
+            b = pb.loadURDF(path, [0, 0, 1], useFixedBase=True, flags=pb.URDF_USE_INERTIA_FROM_FILE,
+                            physicsClientId=cid)
             revolute = [j for j in range(pb.getNumJoints(b, physicsClientId=cid))
                         if pb.getJointInfo(b, j, physicsClientId=cid)[2] == pb.JOINT_REVOLUTE]
             assert len(revolute) == 8

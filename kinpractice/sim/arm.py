@@ -101,13 +101,10 @@ class Arm:
         The arm's URDF; the derived left arm (:func:`kinpractice.sim.urdf.left_arm_urdf_path`)
         if None. Another file must hold the same arm joints and links, with
         whatever it adds distal of the gripper (e.g. a tool fixed to the hand).
-    merge_fixed_links : bool
-        Load with ``URDF_MERGE_FIXED_LINKS``: every link on a fixed joint becomes
-        part of its parent (the same rigid bodies, masses and inertias combined,
-        about half the links for the solver to step). The wrist F/T joint and the
-        gripper link are merged away then: ``ft_joint_index`` and
-        ``gripper_link_index`` are None and the F/T sensor, the physics-state
-        flange pose and :meth:`attach_tool` are unavailable.
+        A file whose fixed links below the wrist are merged into
+        ``arm_left_7_link`` has no wrist F/T joint and no gripper link: then
+        ``ft_joint_index`` and ``gripper_link_index`` are None and the F/T
+        sensor, the physics-state flange pose and :meth:`attach_tool` are unavailable.
 
     Attributes
     ----------
@@ -136,7 +133,6 @@ class Arm:
         base_quat_wxyz=(1.0, 0.0, 0.0, 0.0),
         q_init=None,
         urdf_path=None,
-        merge_fixed_links: bool = False,
     ):
         self.world = world
         c = world.client
@@ -149,7 +145,7 @@ class Arm:
             basePosition=self.base_position_m.tolist(),
             baseOrientation=xyzw_from_wxyz(self.base_quat_wxyz).tolist(),
             useFixedBase=True,
-            flags=c.URDF_USE_INERTIA_FROM_FILE | (c.URDF_MERGE_FIXED_LINKS if merge_fixed_links else 0),
+            flags=c.URDF_USE_INERTIA_FROM_FILE,
         )
         self._link_index: dict[str, int] = {}
         self._joint_index: dict[str, int] = {}
@@ -209,10 +205,6 @@ class Arm:
         """(q in rad, qd in rad/s), each (7,)."""
         states = self._c.getJointStates(self.body_id, self.joint_indices)
         return np.array([s[0] for s in states]), np.array([s[1] for s in states])
-
-    def joint_torques(self) -> np.ndarray:
-        """Torques (N m, (7,)) the joint motors applied in the last step (pybullet's applied motor torque)."""
-        return np.array([s[3] for s in self._c.getJointStates(self.body_id, self.joint_indices)])
 
     def link_index(self, link_name: str) -> int:
         """pybullet link index of a link of the derived URDF (e.g. ``"wrist_left_ft_link"``)."""

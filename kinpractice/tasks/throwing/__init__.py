@@ -1,7 +1,8 @@
-"""Throwing with a passive elastic spoon (issue 5; seed B).
+"""Throwing with a passive elastic spoon held by the Talos arm (the autoencoder paper's task).
 
 ``ThrowingTask`` (the Task), the reward systems (:mod:`.rewards`), the spoon
-physics (:mod:`.spoon`), the throw simulation (:mod:`.scene`), the ball
+physics (:mod:`.spoon`), the arm holding it (:mod:`.arm_body`), the throw
+simulation (:mod:`.scene`), the ball
 flight geometry (:mod:`.flight`), the arm's joint path (:mod:`.arm_path`) and
 the scripted teacher (:mod:`.teacher`).
 """

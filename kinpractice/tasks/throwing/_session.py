@@ -1,7 +1,7 @@
 """A per-process pybullet connection that is emptied (or its bodies reset) for every throw.
 
 Connecting a DIRECT client costs 4-30 ms on a loaded machine, about as much
-as the rest of a whole throw, and issue 7 runs thousands of throws. So each
+as the rest of a whole throw, and a learning run makes thousands of throws. So each
 process keeps one connection, and every throw starts by emptying it and
 setting *every* engine parameter the throw depends on, exactly as
 :class:`kinpractice.sim.world.World` does for a new connection (the world's

@@ -1,4 +1,4 @@
-"""Reward systems for throwing: exact, unsigned and signed (seed B; Pahic et al., Humanoids 2018).
+"""Reward systems for throwing: exact, unsigned and signed (the autoencoder paper; Pahic et al., Humanoids 2018).
 
 Pahic et al. compare a continuous reward computed from the measured landing
 error with two discrete, user-like rewards: a grade of closeness only
@@ -28,7 +28,7 @@ Signed
     signed grade into an estimated error vector and :func:`bracketing_proposal`
     uses a too-short and a too-long rollout to propose the next parameters
     (regula falsi between an under- and an over-shoot, the idea of Nemec, Vuga
-    and Ude, Advanced Robotics 2013, ref. [9] of seed B).
+    and Ude, Advanced Robotics 2013, ref. [9] of the autoencoder paper).
 
 A failed rollout (no landing, IK failure, limits) has reward 0 in every system.
 """

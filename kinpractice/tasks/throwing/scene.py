@@ -1,8 +1,11 @@
-"""One throw in a fresh (or reset) pybullet world: spoon on its holder, ball, basket, floor.
+"""One throw in a fresh (or reset) pybullet world: the arm holding the spoon, ball, basket, floor.
 
-:func:`simulate_throw` drives the spoon frame along a given tool path
-(positions in metres, unit quaternions (w, x, y, z), one sample per simulation
-step), lets the ball fly, and measures release and landing:
+:func:`simulate_throw` drives the spoon along a planned path (positions in
+metres, unit quaternions (w, x, y, z), one sample per simulation step): with a
+joint path, the Talos arm holding the spoon is a body of the world and its
+position controller follows the joints (:mod:`.arm_body`; every throw of the
+task); without one, the spoon alone on its holder follows the tool path
+(:mod:`.spoon`). It lets the ball fly and measures release and landing:
 
 - *Settling*: before the motion the spoon holds the start pose for
   ``settle_s`` with the hinge critically damped, so the ball comes to rest in
@@ -18,7 +21,8 @@ step), lets the ball fly, and measures release and landing:
   (nothing after landing is measured), so floor and basket need no contact
   dynamics and are pybullet bodies only in pictures (``with_surface_bodies``).
 - *Free flight*: once the ball has left the spoon for good (its drag-free
-  parabola stays clear of the spoon's path), pybullet would step a lone free
+  parabola stays clear of the spoon's path and, with the arm, of the arm's links
+  in the pose it holds after its motion), pybullet would step a lone free
   body, the semi-implicit Euler recurrence ``v_i = v_{i-1} + g dt``,
   ``x_i = x_{i-1} + v_i dt``; a throw without pictures integrates that
   recurrence in numpy instead (the same to rounding, 1e-15 m; tested against

@@ -1,6 +1,14 @@
-"""The passive elastic spoon, welded to a kinematically driven holder.
+"""The passive elastic spoon: in the arm's hand, or on a driven holder.
 
-The spoon is one pybullet multibody with a fixed base at the world origin:
+A throw of the task holds the spoon in the Talos arm's hand: its links are
+part of the arm's URDF (:func:`spoon_links_xml`, loaded by
+:mod:`~kinpractice.tasks.throwing.arm_body`), the handle fixed to the gripper,
+the cup on the passive hinge below. :class:`Spoon` is the same spoon on a
+six-joint holder that follows a given tool path without an arm
+(:func:`~kinpractice.tasks.throwing.scene.simulate_throw` without a joint
+path; the tests of the spoon and the ball's flight use it).
+
+The holder spoon is one pybullet multibody with a fixed base at the world origin:
 
     base -> px, py, pz (prismatic, world x, y, z)
          -> ry, rx, rz (revolute, intrinsic Y-X-Z Euler angles)
@@ -13,8 +21,8 @@ together with the contacts) so that the handle follows a given tool pose. Becaus
 resets, the accelerations of the hand reach the cup through the hinge reaction
 and the cup lags and whips as a flexible spoon does; resetting states instead
 would keep the hinge's relative velocity and lose exactly that effect.
-The spoon's physics therefore does not depend on the arm: the arm decides the
-tool pose over time (IK + FK), the holder reproduces it.
+On the holder the spoon's physics does not depend on an arm: the holder
+reproduces the given tool pose over time.
 
 Spoon frame S (the tool frame of the throw): origin at the grip point, the
 handle along +x_S, the cup's opening towards +z_S, the hinge axis along y_S.
@@ -417,7 +425,8 @@ def spoon_links_xml(spec: SpoonSpec, parent_link: str, spoon_in_parent: np.ndarr
     hinge = np.eye(4)
     hinge[0, 3] = s.handle_length_m
     return (
-        f'<link name="{SPOON_HANDLE_LINK}">{_inertial_xml(m, [half_len, 0, 0], handle_diag)}{geoms([handle_box])}</link>'
+        f'<link name="{SPOON_HANDLE_LINK}">{_inertial_xml(m, [half_len, 0, 0], handle_diag)}'
+        f'{geoms([handle_box])}</link>'
         f'<joint name="{SPOON_GRIP_JOINT}" type="fixed"><parent link="{parent_link}"/>'
         f'<child link="{SPOON_HANDLE_LINK}"/>{_origin_xml(np.asarray(spoon_in_parent, dtype=float))}</joint>'
         f'<link name="{SPOON_CUP_LINK}">{_inertial_xml(s.cup_mass_kg, s.cup_com_m, s.cup_inertia_diag)}'

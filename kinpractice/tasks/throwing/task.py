@@ -127,7 +127,8 @@ class ThrowingTask:
 
         theta = np.asarray(theta, dtype=float)
         if theta.shape != (164,):
-            raise ValueError(f"theta must be the 164-parameter throw vector (seed B eq. 11), got shape {theta.shape}")
+            raise ValueError("theta must be the 164-parameter throw vector (the autoencoder paper's eq. 11), "
+                             f"got shape {theta.shape}")
         self.query_space.validate(query)
         if not np.all(np.isfinite(theta)):
             return self._failed(self.target_xy(query), "parameter vector contains NaN or inf")

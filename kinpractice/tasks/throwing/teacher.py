@@ -7,7 +7,7 @@ minimum-jerk elbow flexion from ``DEMO_Q_START`` to ``DEMO_Q_END`` in
 because it is pushed (:func:`kinpractice.teach.guide`), so the recording is
 what the arm did, not the script. The recording is taken in task space (the
 spoon frame S, the flange pose times ``SPOON_IN_FLANGE``) from the end of the
-lead-in and fitted as a Cartesian DMP with 25 basis functions (seed B, 164
+lead-in and fitted as a Cartesian DMP with 25 basis functions (the autoencoder paper's 164
 parameters).
 
 During the guiding the spoon and ball are not simulated (the 0.1 kg spoon is
