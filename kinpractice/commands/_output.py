@@ -56,7 +56,7 @@ def output_file(path: str | os.PathLike, option: str = "--out", *, suffix: str |
         raise ValueError(f"{option} {p} is a directory; expected a file name")
     if must_exist and not p.exists():
         raise FileNotFoundError(f"{option} {p} does not exist")
-    _parent_ready(p, option, "output files go into existing directorys")
+    _parent_ready(p, option, "output files go into existing directories")
     if p.exists() and not os.access(p, os.W_OK):
         raise PermissionError(f"{option} {p} is not writable")
     return p
