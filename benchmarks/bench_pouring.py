@@ -174,7 +174,8 @@ def arm_rollout(volume_l: float, pour_deg: float, seed: int = 0):
 def task_execute_rollout(volume_l: float, repeats: int, seed: int = 0):
     """CPU time of PouringTask.execute for the DMP of the teacher's demonstration at the (x_min, y_min, v) corner."""
     from kinpractice.sim.world import World
-    from kinpractice.tasks.pouring.task import PouringTask, fit_demonstration
+    from kinpractice.tasks.pouring.records import fit_demonstration
+    from kinpractice.tasks.pouring.task import PouringTask
 
     task = PouringTask()
     query = np.array([task.config.x_range_m[0], task.config.y_range_m[0], volume_l])

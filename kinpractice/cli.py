@@ -4,12 +4,17 @@ Subcommands live in :mod:`kinpractice.commands`; every module there defines
 ``register(subparsers)`` and sets ``func`` on its parser(s). A user mistake
 (``ValueError``, ``FileNotFoundError``, ``UserError``) is printed as one line
 on stderr with exit status 2, never as a traceback.
+
+The library reports progress through :mod:`logging`; the command line shows
+its INFO messages on stderr (``--verbose``: DEBUG too, ``--quiet``: warnings
+and errors only) and selects matplotlib's Agg backend, which needs no display.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import logging
 import pkgutil
 import sys
 
@@ -26,6 +31,10 @@ def build_parser() -> argparse.ArgumentParser:
         description="Teach a Talos-like arm by kinesthetic guiding, then let it practice.",
     )
     parser.add_argument("--version", action="version", version=f"kinpractice {__version__}")
+    level = parser.add_mutually_exclusive_group()
+    level.add_argument("-v", "--verbose", action="store_true", help="also show the library's debug messages")
+    level.add_argument("-q", "--quiet", dest="quiet_log", action="store_true",
+                       help="show only the library's warnings and errors")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
     import kinpractice.commands as commands
 
@@ -37,9 +46,41 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class _StderrHandler(logging.StreamHandler):
+    """Writes to whatever ``sys.stderr`` is when a message is emitted (tests and tqdm replace it)."""
+
+    @property
+    def stream(self):
+        return sys.stderr
+
+    @stream.setter
+    def stream(self, value) -> None:
+        pass
+
+
+def setup_logging(verbose: bool = False, quiet: bool = False) -> None:
+    """Show the library's log messages on stderr as ``kinpractice: message`` (INFO; DEBUG or WARNING)."""
+    logger = logging.getLogger("kinpractice")
+    logger.setLevel(logging.DEBUG if verbose else logging.WARNING if quiet else logging.INFO)
+    if not any(isinstance(h, _StderrHandler) for h in logger.handlers):
+        handler = _StderrHandler()
+        handler.setFormatter(logging.Formatter("kinpractice: %(message)s"))
+        logger.addHandler(handler)
+
+
+def _select_agg_backend() -> None:
+    # Through the environment, so matplotlib is imported only by commands that draw
+    # (and worker processes inherit the choice); a user's own MPLBACKEND wins.
+    import os
+
+    os.environ.setdefault("MPLBACKEND", "Agg")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    setup_logging(args.verbose, args.quiet_log)
+    _select_agg_backend()
     if not getattr(args, "func", None):
         parser.print_help()
         return 2

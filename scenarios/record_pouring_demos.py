@@ -29,27 +29,30 @@ from pathlib import Path
 
 import numpy as np
 
+from kinpractice.experiments.demonstrations import record_demonstrations
 from kinpractice.knowledge import KnowledgeBase
 from kinpractice.primitives import DMP
-from kinpractice.tasks.pouring.task import N_BASIS, PouringTask, record_demonstrations
+from kinpractice.tasks.pouring.spec import PouringSpec
+from kinpractice.tasks.pouring.task import N_BASIS
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default=None, help="knowledge database to write (default: a temporary file)")
     args = ap.parse_args()
-    task = PouringTask()
+    spec = PouringSpec()
+    task = spec.make_task()
     out = Path(args.out) if args.out else Path(tempfile.mkdtemp()) / "pouring_demos.db"
     t0 = time.time()
     with KnowledgeBase(out, create=True) as kb:
-        results = record_demonstrations(task, task.corner_queries(), kb, seed=0, progress=False)
-        ids = [r[0] for r in results]
+        ids = record_demonstrations(spec, task, kb, seed=0)
         movements = [kb.get(i, with_trajectory=False) for i in ids]
     demos = []
-    for (mid, q, o) in results:
-        m = o.measurements
+    for mv in movements:
+        m = mv.measurements
         demos.append({
-            "query": [round(float(v), 3) for v in q], "R": round(o.reward, 4), "failure": o.failure,
+            "query": [round(float(v), 3) for v in mv.query], "R": round(mv.reward, 4),
+            "failure": mv.extra.get("failure"),
             "glass_l": m.get("glass_l"), "glass_l_true": m.get("glass_l_true"),
             "poured_l": m.get("poured_l"), "poured_l_true": m.get("poured_l_true"),
             "spill_l": m.get("spill_l"), "spill_l_true": m.get("spill_l_true"),

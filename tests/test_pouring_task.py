@@ -15,7 +15,8 @@ import pytest
 
 from kinpractice.cli import main
 from kinpractice.primitives import DMP
-from kinpractice.tasks.pouring.task import PouringTask, fit_demonstration, movement_record, reward_eq7
+from kinpractice.tasks.pouring.records import fit_demonstration, movement_record
+from kinpractice.tasks.pouring.task import PouringTask, reward_eq7
 
 QUERY = np.array([0.38, 0.10, 0.3])
 

@@ -14,7 +14,8 @@ from __future__ import annotations
 import numpy as np
 
 from kinpractice.primitives import DMP
-from kinpractice.tasks.pouring.task import N_BASIS, PouringTask, fit_demonstration
+from kinpractice.tasks.pouring.records import fit_demonstration
+from kinpractice.tasks.pouring.task import N_BASIS, PouringTask
 
 
 def test_average_of_corner_demonstrations_is_not_good_enough():

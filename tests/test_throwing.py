@@ -212,10 +212,17 @@ def test_cli_record_and_render_throwing(tmp_path):
     from kinpractice.knowledge import KnowledgeBase
 
     db = tmp_path / "throw.db"
-    assert main(["record", "throwing", "--out", str(db)]) == 0
+    queries = tmp_path / "q.json"
+    queries.write_text("[[0.55, 0.65]]")
+    assert main(["record", "throwing", "--out", str(db), "--queries", str(queries), "--no-progress"]) == 0
     movements = KnowledgeBase(db).movements("throwing")
-    assert len(movements) == 1 and movements[0].parameters.shape == (164,)
-    assert movements[0].source == "demonstration"
+    # One aimed demonstration: a 7-DoF joint DMP with 25 basis functions (the structured-exploration
+    # pipeline's movement), whose stored throw is the aimed one: within the teacher's 5 cm of the basket.
+    assert len(movements) == 1 and movements[0].source == "demonstration"
+    mv = movements[0]
+    assert mv.layout["kind"] == "dmp" and mv.layout["dof"] == 7 and mv.layout["n_basis"] == 25
+    assert mv.measurements["error_m"] == pytest.approx(mv.extra["teacher"]["aim_miss_m"], abs=1e-12)
+    assert mv.measurements["error_m"] <= 0.05
     gif = tmp_path / "throw.gif"
     assert main(["render", "throwing", "--out", str(gif)]) == 0
     from PIL import Image

@@ -38,10 +38,7 @@ def synthetic_demonstration(duration: float = 2.0, rate_hz: float = 500.0, seed:
 
 
 def run(args: argparse.Namespace) -> int:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure
 
     from kinpractice.primitives import DMP
 
@@ -62,7 +59,8 @@ def run(args: argparse.Namespace) -> int:
     rms = float(np.sqrt(np.mean(err**2)))
     rel = rms / float(np.ptp(y, axis=0).mean())
 
-    fig, axes = plt.subplots(7, 1, figsize=(8, 12), sharex=True)
+    fig = Figure(figsize=(8, 12))
+    axes = fig.subplots(7, 1, sharex=True)
     for j, ax in enumerate(axes):
         ax.plot(t, y[:, j], color="0.3", lw=2.5, label="demonstration")
         ax.plot(traj.t, traj.y[:, j], color="tab:orange", lw=1.2, ls="--", label="DMP reproduction")
@@ -72,7 +70,6 @@ def run(args: argparse.Namespace) -> int:
     axes[-1].set_xlabel("time [s]")
     fig.tight_layout()
     fig.savefig(png, dpi=100)
-    plt.close(fig)
     print(f"rms_error_rad {rms:.6g}")
     print(f"relative_rms_error {rel:.6g}")
     print(f"plot {png}")

@@ -1,4 +1,4 @@
-"""``kinpractice evaluate TASK``: generalization alone (no learning) at test queries (seed A, Fig. 5)."""
+"""``kinpractice evaluate TASK``: generalization alone (no learning) at test queries (the structured-exploration paper, Fig. 5)."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import argparse
 import json
 from pathlib import Path
 
-from kinpractice.experiments import EXPERIMENTS
+from kinpractice.commands._tasks import add_backend_options, add_task_argument, check_workers, spec_of
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -15,34 +15,32 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="execute the generalized movement G(q) at test queries and report reward and task errors",
         description="Fit the generalizer to the database and execute G(q) once at every test query, "
         "without any learning. By default the test queries lie between the training queries "
-        "(seed A, Fig. 5).",
+        "(the structured-exploration paper, Fig. 5).",
     )
-    parser.add_argument("task", choices=sorted(EXPERIMENTS), help="task to evaluate")
+    add_task_argument(parser, "evaluate")
     parser.add_argument("--db", type=Path, required=True, help="knowledge database (read only)")
     parser.add_argument("--queries", type=Path, default=None, metavar="FILE",
                         help="JSON list of test queries, e.g. [[x, y, v], ...] in the task's units")
     parser.add_argument("--quick", action="store_true", help="fewer default test queries")
     parser.add_argument("--method", choices=("gpr", "lwr"), default="gpr", help="generalization method (default gpr)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the rollouts (default 0)")
-    parser.add_argument("--backend", choices=("serial", "process", "ray"), default="process",
-                        help="where rollouts run (default: process)")
-    parser.add_argument("--workers", type=int, default=None, help="worker processes (default: all cores)")
+    add_backend_options(parser)
     parser.add_argument("--json", action="store_true", help="print the result as JSON")
     parser.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    from kinpractice.experiments import get_experiment
     from kinpractice.experiments.console import stdout_to_stderr
     from kinpractice.experiments.evaluation import evaluate_generalization, load_queries_file, make_generalizer
     from kinpractice.knowledge import KnowledgeBase
     from kinpractice.learn import fit_generalizer, make_backend
 
-    experiment = get_experiment(args.task)
-    if args.workers is not None and args.workers < 1:
-        raise ValueError(f"--workers must be a positive integer, got {args.workers}")
+    experiment = spec_of(args)
+    check_workers(args)
     task = experiment.make_task()
-    queries = load_queries_file(args.queries, task.query_space) if args.queries is not None else None
+    queries = None
+    if args.queries is not None:
+        queries = load_queries_file(args.queries, task.query_space, check=getattr(task, "check_query", None))
     with KnowledgeBase(args.db, readonly=True) as kb:
         generalizer = fit_generalizer(make_generalizer(args.method), kb, task.name)
         n_examples = int(generalizer.queries_.shape[0])

@@ -1,4 +1,4 @@
-"""``kinpractice practice TASK``: grow a knowledge database by autonomous practice (seed A, section III)."""
+"""``kinpractice practice TASK``: grow a knowledge database by autonomous practice (the structured-exploration paper, section III)."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import argparse
 import json
 from pathlib import Path
 
-from kinpractice.experiments import EXPERIMENTS
+from kinpractice.commands._tasks import add_backend_options, add_task_argument, check_workers, spec_of
 
 EPILOG = """\
 The run is resumable: every new movement (and every rejected query point) is
@@ -20,14 +20,14 @@ A second, different practice run on the same database needs another --run name.
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         "practice",
-        help="add practised movements to a knowledge database (structured RL of seed A); resumable",
+        help="add practised movements to a knowledge database (the structured-exploration paper); resumable",
         description="Expand a knowledge database autonomously: at new, uniformly spread query points,\n"
         "generalize from the database, refine by PoWER + PI^2 in the structured space, and add\n"
-        "the movements that reach the reward threshold (seed A, section III).",
+        "the movements that reach the reward threshold (the structured-exploration paper, section III).",
         epilog=EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    parser.add_argument("task", choices=sorted(EXPERIMENTS), help="task to practise")
+    add_task_argument(parser, "practise")
     parser.add_argument("--db", type=Path, required=True, help="knowledge database with the demonstrations; grows in place")
     parser.add_argument("--add", type=int, required=True, metavar="N", help="number of new query points to practise (the paper: 40)")
     add_search_options(parser)
@@ -39,9 +39,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def add_search_options(parser: argparse.ArgumentParser) -> None:
     """Options shared by ``practice`` and ``reproduce``: seed, backend, generalizer and search budget."""
     parser.add_argument("--seed", type=int, default=0, help="run seed (design points and every search; default 0)")
-    parser.add_argument("--backend", choices=("serial", "process", "ray"), default="process",
-                        help="where rollouts run (default: process, a local pool)")
-    parser.add_argument("--workers", type=int, default=None, help="worker processes (default: all cores)")
+    add_backend_options(parser)
     parser.add_argument("--method", choices=("gpr", "lwr"), default="gpr",
                         help="generalization: Gaussian process regression (the paper's) or locally weighted regression")
     parser.add_argument("--max-executions", type=int, default=None, metavar="N",
@@ -62,19 +60,13 @@ def search_config(experiment, args: argparse.Namespace):
     return cfg
 
 
-def check_workers(args: argparse.Namespace) -> None:
-    if args.workers is not None and args.workers < 1:
-        raise ValueError(f"--workers must be a positive integer, got {args.workers}")
-
-
 def run(args: argparse.Namespace, callback=None) -> int:
     """Run ``kinpractice practice``; ``callback`` receives every ExpansionProgress (tests interrupt through it)."""
-    from kinpractice.experiments import get_experiment
     from kinpractice.experiments.console import stdout_to_stderr
     from kinpractice.experiments.practice import practice
     from kinpractice.knowledge import KnowledgeBase
 
-    experiment = get_experiment(args.task)
+    experiment = spec_of(args)
     cfg = search_config(experiment, args)
     check_workers(args)
     if args.add < 1:

@@ -1,61 +1,75 @@
-"""``kinpractice record TASK ...``: the scripted teacher demonstrates, the movements go to a knowledge database.
+"""``kinpractice record TASK --out DB``: the scripted teacher demonstrates, the movements go to a knowledge database.
 
-Extension point: every task gets its own sub-subcommand (``record pouring``,
-``record throwing``) with its own options.
-
-* A task module listed in :data:`TASK_COMMAND_MODULES` defines
-  ``register_record(subparsers)``, adding its parser and ``func`` (e.g.
-  :func:`kinpractice.tasks.pouring.task.register_record`). The module is
-  imported when the parser is built, so its top level must stay light
-  (pybullet and friends are imported inside ``func``).
-* Or a function ``func(args) -> exit code`` is put in :data:`RECORDERS`; it
-  gets the common options ``--out`` and ``--seed``.
+Any registered task (:mod:`kinpractice.tasks.registry`): its spec says where
+the teacher demonstrates (``demonstration_queries``) and how (``demonstrate``).
+Resumable: queries already demonstrated in ``--out`` are skipped.
 """
 
 from __future__ import annotations
 
-from kinpractice.commands._per_task import register_per_task
+import argparse
+from pathlib import Path
 
-#: Modules whose ``register_record(subparsers)`` adds a ``record <task>`` sub-subcommand.
-TASK_COMMAND_MODULES = ("kinpractice.tasks.pouring.task",)
+from kinpractice.commands._tasks import add_backend_options, add_task_argument, check_output_file, check_workers, spec_of
 
 
-def _record_throwing(args) -> int:
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser(
+        "record", help="record scripted demonstrations into a knowledge database",
+        description="The task's scripted teacher demonstrates at every demonstration query (the task's own, or "
+        "those of --queries); each demonstration is fitted as a movement primitive, replayed once and stored with "
+        "its reward. Queries already demonstrated in the database are skipped.",
+    )
+    add_task_argument(p, "record")
+    p.add_argument("--out", type=Path, required=True, help="knowledge database file (SQLite), created if missing")
+    p.add_argument("--queries", type=Path, default=None, metavar="FILE",
+                   help="JSON list of queries in the task's units; default: the task's demonstration queries")
+    p.add_argument("--seed", type=int, default=0, help="seed of the first demonstration (default 0)")
+    add_backend_options(p, default="serial")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from kinpractice.knowledge import KnowledgeBase, Movement
-    from kinpractice.tasks.throwing import ThrowingTask
+    from kinpractice.experiments.console import stdout_to_stderr
+    from kinpractice.experiments.demonstrations import record_demonstrations
+    from kinpractice.knowledge import KnowledgeBase
+    from kinpractice.learn import make_backend
+    from kinpractice.tasks.base import load_queries_file
 
-    task = ThrowingTask()
-    demo = task.demonstrate(seed=args.seed)
-    query = task.query_space.denormalize(np.full(task.query_space.dim, 0.5))
-    outcome = task.execute(demo.dmp, query, seed=args.seed)
-    if outcome.failed:
-        raise ValueError(f"the demonstrated throw failed on replay: {outcome.failure}")
-    # The demonstration's query is where its ball landed (a throw "at" that spot).
-    landed = [outcome.measurements["landing_x"], outcome.measurements["landing_y"]]
-    query = np.array([np.hypot(*landed), np.arctan2(landed[1], landed[0])])
-    kb = KnowledgeBase(args.out, create=True)
-    movement = Movement.from_outcome(
-        task.name, query, demo.dmp.to_vector(),
-        {"kind": "cartesian_dmp", "n_basis": 25, "tau": float(demo.dmp.tau), "frame": "spoon"},
-        outcome, source="demonstration", seed=args.seed,
-        extra={"landing_x": landed[0], "landing_y": landed[1]},
-    )
-    movement_id = kb.add(movement)
-    print(f"recorded throwing demonstration {movement_id} in {args.out}: landed at "
-          f"({landed[0]:.3f}, {landed[1]:.3f}) m, query distance {query[0]:.3f} m, angle {query[1]:.3f} rad")
+    spec = spec_of(args)
+    check_workers(args)
+    task = spec.make_task()
+    queries = None
+    if args.queries is not None:
+        queries = load_queries_file(args.queries, task.query_space, check=getattr(task, "check_query", None))
+    out = check_output_file(args.out)
+    n = len(spec.demonstration_queries(task)) if queries is None else len(queries)
+    bar = None
+    if not args.no_progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=n, desc=f"{task.name} demonstrations", unit="demo", leave=False)
+
+    def progress(done, total):
+        if bar is not None:
+            bar.reset(total=total)
+            bar.update(done)
+
+    try:
+        with KnowledgeBase(out, create=True) as kb, stdout_to_stderr(), make_backend(args.backend, args.workers) as b:
+            before = kb.count(task.name, "demonstration")
+            ids = record_demonstrations(spec, task, kb, seed=args.seed, backend=b, queries=queries, progress=progress)
+            movements = [kb.get(i, with_trajectory=False) for i in ids]
+            total = kb.count(task.name, "demonstration")
+    finally:
+        if bar is not None:
+            bar.close()
+    rewards = [mv.reward for mv in movements if mv.reward is not None]
+    failed = sum(1 for mv in movements if mv.extra.get("failure"))
+    replay = (f"; replay R min {min(rewards):.3f}, mean {float(np.mean(rewards)):.3f}" if rewards else "")
+    print(f"recorded {len(ids)} {task.name} demonstrations in {out} ({total - before} new, {failed} failed on "
+          f"replay){replay}")
     return 0
-
-
-#: Task name -> recorder taking the common options (--out, --seed).
-RECORDERS = {"throwing": _record_throwing}
-
-
-def register(subparsers) -> None:
-    register_per_task(
-        subparsers, "record", "record scripted demonstrations into a knowledge database",
-        modules=TASK_COMMAND_MODULES, hook="register_record", functions=RECORDERS,
-        function_help="record a {task} demonstration", out_help="knowledge database file (SQLite), created if missing",
-        seed_help="seed of the teacher's variation (default 0)",
-    )

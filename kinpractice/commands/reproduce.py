@@ -1,76 +1,139 @@
-"""``kinpractice reproduce NAME``: reproduce a paper's experiment end to end into a report folder.
+"""``kinpractice reproduce TASK [options]``: a paper's experiment end to end on a task, into a report folder.
 
-Extension point: every module of :mod:`kinpractice.experiments` that defines
-``REPRODUCTION`` (a :class:`kinpractice.experiments.reproduction.Reproduction`)
-is a subcommand here, found at start-up. To add ``throwing``, write
-``kinpractice/experiments/throwing.py`` with ``REPRODUCTION = Reproduction(
-"throwing", help, add_arguments, run)``; nothing in this file changes. Those
-modules must import only light modules at their top (numpy at most), so
-that ``kinpractice --help`` stays fast.
+The task's spec (:mod:`kinpractice.tasks.registry`) names the experiment
+(``TaskSpec.reproduces``):
+
+- ``structured``: the structured-exploration paper's -- the teacher's
+  demonstrations, evaluation of generalization, practice (database
+  expansion), evaluation again, Figs. 3-6
+  (:func:`kinpractice.experiments.pipeline.reproduce_seed_a`);
+- ``autoencoder``: the autoencoder paper's -- roll-out collection, the
+  autoencoder study, learning in latent versus parameter space
+  (``kinpractice throw``'s pipeline).
+
+The options after TASK belong to that experiment (``reproduce TASK --help``
+lists them), so the task is resolved, and its modules imported, only when the
+command runs.
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib
-import pkgutil
+import json
+from pathlib import Path
 
-
-def reproductions() -> tuple[list, dict]:
-    """The ``REPRODUCTION`` objects of the modules of :mod:`kinpractice.experiments`, by name.
-
-    Returns ``(reproductions, broken)``: ``broken`` maps a module that failed
-    to import to its error, so that one unfinished experiment module does not
-    take the whole command line down with it.
-    """
-    import kinpractice.experiments as experiments
-
-    found, broken = {}, {}
-    for info in pkgutil.iter_modules(experiments.__path__):
-        try:
-            module = importlib.import_module(f"kinpractice.experiments.{info.name}")
-        except Exception as exc:  # reported when that reproduction is asked for, not at every start
-            broken[info.name] = f"{type(exc).__name__}: {exc}"
-            continue
-        rep = getattr(module, "REPRODUCTION", None)
-        if rep is not None:
-            if rep.name in found:
-                raise RuntimeError(f"two experiment modules define the reproduction {rep.name!r}")
-            found[rep.name] = rep
-    return [found[k] for k in sorted(found)], broken
+from kinpractice.commands.practice import add_search_options, search_config
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
+    from kinpractice.tasks.registry import task_names
+
     parser = subparsers.add_parser(
         "reproduce",
-        help="reproduce a paper's experiment end to end (report folder with summary, database, figures)",
-        description="Reproduce a paper's experiment end to end into a report folder.",
+        help="reproduce a paper's experiment on a task end to end (report folder with summary, database, figures)",
+        description="Reproduce the experiment of the paper a task belongs to, end to end, into a report folder. "
+        f"Tasks: {', '.join(task_names())}, or MODULE:NAME. `kinpractice reproduce TASK --help` lists the "
+        "experiment's options.",
     )
-    names = parser.add_subparsers(dest="experiment", metavar="EXPERIMENT")
-    parser.set_defaults(func=lambda args: _missing(parser))
-    found, broken = reproductions()
-    for rep in found:
-        sub = names.add_parser(rep.name, help=rep.help, description=rep.description or rep.help)
-        try:
-            rep.add_arguments(sub)
-        except Exception as exc:
-            broken[rep.name] = f"{type(exc).__name__}: {exc}"
-            sub.set_defaults(func=_unavailable(rep.name, broken[rep.name]))
-            continue
-        sub.set_defaults(func=rep.run)
-    for name, error in broken.items():
-        if name not in {rep.name for rep in found}:
-            sub = names.add_parser(name, help=f"(unavailable: {error})", add_help=False)
-            sub.set_defaults(func=_unavailable(name, error))
+    parser.add_argument("task", metavar="TASK", nargs="?", help="the task (its spec names the experiment)")
+    parser.add_argument("options", nargs=argparse.REMAINDER, help="options of the task's experiment")
+    parser.set_defaults(func=lambda args: _run(parser, args))
 
 
-def _unavailable(name: str, error: str):
-    def run(args: argparse.Namespace) -> int:
-        raise ValueError(f"the reproduction {name!r} cannot be set up: {error}")
+def _run(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
+    from kinpractice.tasks.registry import get_spec
 
-    return run
+    if args.task is None:
+        parser.print_help()
+        return 2
+    spec = get_spec(args.task)
+    sub = argparse.ArgumentParser(prog=f"kinpractice reproduce {args.task}")
+    if spec.reproduces == "structured":
+        sub.description = (f"The structured-exploration paper end to end on {spec.name}: {spec.description}. "
+                           "Writes summary.json, knowledge.db and figures/ into --out. Resumable: after Ctrl-C run "
+                           "the same command again; recorded demonstrations, the practice state and finished "
+                           "evaluations in the folder's database are reused.")
+        add_structured_arguments(sub, spec)
+        return run_structured(sub.parse_args(args.options), args.task)
+    if spec.reproduces == "autoencoder":
+        from kinpractice.commands.throw import add_reproduce_arguments, run_reproduce
+
+        sub.description = (f"The autoencoder paper end to end on {spec.name}: collect roll-outs, study the "
+                           "autoencoder, learn in latent versus parameter space. Resumable.")
+        add_reproduce_arguments(sub)
+        return run_reproduce(sub.parse_args(args.options))
+    raise ValueError(f"the task {args.task!r} names the experiment {spec.reproduces!r}; expected 'structured' "
+                     "or 'autoencoder'")
 
 
-def _missing(parser: argparse.ArgumentParser) -> int:
-    parser.print_help()
-    return 2
+def add_structured_arguments(parser: argparse.ArgumentParser, spec) -> None:
+    """Options of the structured-exploration experiment on ``spec``'s task."""
+    n_new, n_quick = spec.reproduce_new, spec.reproduce_new_quick
+    parser.add_argument("--quick", action="store_true",
+                        help=f"{n_quick} new movements instead of {n_new} and fewer test queries")
+    parser.add_argument("--out", type=Path, default=Path(f"reproduce-{spec.name}"),
+                        help=f"report folder (default: ./reproduce-{spec.name}); a rerun continues in it")
+    parser.add_argument("--add", type=int, default=None, metavar="N",
+                        help=f"new movements to practise (default {n_new}, with --quick {n_quick})")
+    parser.add_argument("--demos", type=Path, default=None, metavar="DB",
+                        help="copy the demonstrations from this knowledge database (e.g. written by "
+                        "`kinpractice record`) instead of recording them")
+    add_search_options(parser)
+    parser.add_argument("--json", action="store_true", help="print summary.json instead of the short summary")
+
+
+def run_structured(args: argparse.Namespace, task_name: str) -> int:
+    """Run the structured-exploration experiment; print its summary."""
+    from kinpractice.commands._tasks import check_workers
+    from kinpractice.experiments.console import stdout_to_stderr
+    from kinpractice.experiments.pipeline import reproduce_seed_a
+    from kinpractice.tasks.registry import get_spec
+
+    spec = get_spec(task_name)
+    cfg = search_config(spec, args)
+    check_workers(args)
+    if args.demos is not None and not args.demos.is_file():
+        raise FileNotFoundError(f"--demos {args.demos} does not exist")
+    n = args.add if args.add is not None else (spec.reproduce_new_quick if args.quick else spec.reproduce_new)
+    if n < 1:
+        raise ValueError(f"--add must be a positive number of new movements, got {n}")
+    with stdout_to_stderr():
+        summary = reproduce_seed_a(spec, args.out, n_new=n, quick=args.quick, seed=args.seed, method=args.method,
+                                   config=cfg, backend=args.backend, workers=args.workers, demos_from=args.demos)
+    print(json.dumps(summary, indent=1) if args.json else format_summary(summary, args.out))
+    return 0
+
+
+def _fmt(v, unit: str = "") -> str:
+    unit = "" if unit == "1" else unit  # dimensionless quantities (the reward) carry no unit word
+    return "n/a" if v is None else (f"{v:.3f} {unit}".rstrip())
+
+
+def format_summary(summary: dict, out: Path) -> str:
+    """A few human lines from the structured-exploration experiment's ``summary.json``."""
+    b, a, e = summary["before"]["mean"], summary["after"]["mean"], summary["expansion"]
+    units = summary["units"]
+    lines = [f"{summary['task']}: {summary['sizes']['demonstrations']} demonstrations + {e['accepted']} of "
+             f"{e['design_points']} practised movements accepted ({e['total_executions']} executions, "
+             f"{_fmt(e['executions_per_accepted'])} per accepted movement)"]
+    lines.append(f"  generalization at {summary['sizes']['test_queries']} in-between test queries "
+                 f"(before -> after):")
+    for k in b:
+        lines.append(f"    mean {k:<18} {_fmt(b[k], units.get(k, '')):>12} -> {_fmt(a.get(k), units.get(k, ''))}")
+    for m, ev in (summary.get("other_generalizers") or {}).items():
+        ob, oa = ev["before"]["mean"], ev["after"]["mean"]
+        lines.append(f"  with {m} instead of {summary['method']}:")
+        for k in ob:
+            lines.append(f"    mean {k:<18} {_fmt(ob[k], units.get(k, '')):>12} -> {_fmt(oa.get(k), units.get(k, ''))}")
+    paper = summary.get("paper") or {}
+    if paper:
+        lines.append(f"  the paper ({paper.get('source', 'reference')}):")
+    for k in ("fill_error_l", "spill_l"):
+        if k in paper:
+            lines.append(f"    mean {k:<18} {paper[k]['before']:>10.3f} l -> {paper[k]['after']:.3f} l")
+    if "executions_per_new_movement" in paper:
+        lines.append(f"    about {paper['executions_per_new_movement']} executions per new movement")
+    lines.append(f"  report: {out / 'summary.json'}; database: {out / summary['database']}")
+    lines.append("  figures: " + ", ".join(str(out / p) for p in summary["figures"].values()))
+    lines.append(f"  wall time {summary['wall_time_s']:.0f} s")
+    return "\n".join(lines)

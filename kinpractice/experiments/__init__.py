@@ -1,43 +1,33 @@
-"""The experiments of seed A, wired from the library: evaluation, practice, reproduction, figures.
+"""The experiments, wired from the library for any registered task.
 
-An application layer: ``learn``, ``generalize`` and ``knowledge`` do the work;
-these modules choose what to run, report it and plot it.
+An application layer: ``learn``, ``generalize``, ``knowledge`` and ``latent``
+do the work; these modules choose what to run, report it and plot it. Tasks
+come from :mod:`kinpractice.tasks.registry` (each with its
+:class:`~kinpractice.tasks.spec.TaskSpec`).
 
-- :mod:`~kinpractice.experiments.base` -- :class:`TaskExperiment`: the task-specific
-  pieces of an experiment (demonstration queries, in-between test queries,
-  task metrics, forward kinematics for Fig. 4).
+The structured-exploration paper (record, evaluate, practise, reproduce):
+
+- :mod:`~kinpractice.experiments.demonstrations` -- the teacher's demonstrations into a database.
 - :mod:`~kinpractice.experiments.evaluation` -- generalization alone at test queries.
 - :mod:`~kinpractice.experiments.practice` -- database expansion with a progress bar, resumable.
-- :mod:`~kinpractice.experiments.pipeline` -- seed A end to end into a report folder.
-- :mod:`~kinpractice.experiments.figures` -- Figs. 3-6 of seed A (matplotlib, Agg, PNG).
-- :mod:`~kinpractice.experiments.reproduction` -- what ``kinpractice reproduce NAME`` needs.
-- :mod:`~kinpractice.experiments.console` -- keeps pybullet's C-level prints off stdout.
-- :mod:`~kinpractice.experiments.pouring` -- the pouring experiment (seed A, section IV).
-- :mod:`~kinpractice.experiments.synthetic` -- ``reach3``, a numpy task for trying the pipeline in seconds.
+- :mod:`~kinpractice.experiments.pipeline` -- the paper's experiment end to end into a report folder.
+- :mod:`~kinpractice.experiments.figures` -- its Figs. 3-6 (matplotlib figures, PNG).
 
-Experiments by task name are in :data:`EXPERIMENTS`; :func:`get_experiment`
-imports one. A module here that defines ``REPRODUCTION`` (a
-:class:`~kinpractice.experiments.reproduction.Reproduction`) becomes a
-``kinpractice reproduce NAME`` subcommand.
+The autoencoder paper (collect roll-outs, study the autoencoder, learn in latent
+space): the ``throwing*`` modules.
+
+Shared: :mod:`~kinpractice.experiments.console` keeps pybullet's C-level prints
+off stdout. :mod:`~kinpractice.experiments.base`, ``pouring`` and ``synthetic``
+re-export the task specs under their former names.
 """
 
 from __future__ import annotations
 
-import importlib
-
-__all__ = ["EXPERIMENTS", "get_experiment"]
-
-#: Task name -> "module:class" of its TaskExperiment (imported on demand, so --help stays fast).
-EXPERIMENTS = {
-    "pouring": "kinpractice.experiments.pouring:PouringExperiment",
-    "reach3": "kinpractice.experiments.synthetic:Reach3Experiment",
-}
+__all__ = ["get_experiment"]
 
 
 def get_experiment(name: str):
-    """The :class:`~kinpractice.experiments.base.TaskExperiment` of task ``name``."""
-    target = EXPERIMENTS.get(name)
-    if target is None:
-        raise ValueError(f"no experiment for task {name!r}; expected one of {', '.join(sorted(EXPERIMENTS))}")
-    module, cls = target.split(":")
-    return getattr(importlib.import_module(module), cls)()
+    """The :class:`~kinpractice.tasks.spec.TaskSpec` of task ``name`` (:func:`kinpractice.tasks.registry.get_spec`)."""
+    from kinpractice.tasks.registry import get_spec
+
+    return get_spec(name)

@@ -1,4 +1,4 @@
-"""Figs. 3-6 of seed A, regenerated from a knowledge database (matplotlib, Agg backend, PNG).
+"""Figs. 3-6 of the structured-exploration paper, regenerated from a knowledge database (matplotlib, PNG).
 
 - Fig. 3: trajectories of the joint that moves most, at 9 positions (a 3 x 3
   grid over the first two query dimensions), demonstrated (red) vs
@@ -33,13 +33,17 @@ DEMO_COLOR = "tab:red"
 LEARNED_COLOR = "tab:blue"
 
 
-def _pyplot():
-    import matplotlib
+def _figure(**kwargs):
+    """A figure bound to no GUI backend (it draws with Agg when saved), so it leaves the user's backend alone."""
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    return Figure(**kwargs)
 
-    return plt
+
+def _line(**kwargs):
+    from matplotlib.lines import Line2D
+
+    return Line2D([], [], **kwargs)
 
 
 def joint_path(movement) -> tuple[np.ndarray, np.ndarray]:
@@ -78,7 +82,6 @@ def fig3_joint_trajectories(demos, learned, query_space, path) -> Path:
     dimensions (the glass position for pouring); every movement is drawn in
     the cell whose centre is nearest its query (normalized units).
     """
-    plt = _pyplot()
     movements = [(mv, True) for mv in demos] + [(mv, False) for mv in learned]
     if not movements:
         raise ValueError("fig3 needs at least one movement")
@@ -90,7 +93,8 @@ def fig3_joint_trajectories(demos, learned, query_space, path) -> Path:
     centres = [(lo[0] + (hi[0] - lo[0]) * a, lo[1] + (hi[1] - lo[1]) * b) for b in (1.0, 0.5, 0.0)
                for a in (0.0, 0.5, 1.0)]
     cell = np.argmin(np.linalg.norm(unit[:, None, :] - np.array(centres)[None], axis=-1), axis=1)
-    fig, axes = plt.subplots(3, 3, figsize=(11, 8.5), sharex=True, sharey=True)
+    fig = _figure(figsize=(11, 8.5))
+    axes = fig.subplots(3, 3, sharex=True, sharey=True)
     for c, ax in enumerate(axes.flat):
         centre = query_space.denormalize(np.r_[centres[c], np.full(query_space.dim - 2, 0.5)]
                                          if query_space.dim > 2 else np.array(centres[c][: query_space.dim]))
@@ -104,14 +108,13 @@ def fig3_joint_trajectories(demos, learned, query_space, path) -> Path:
         ax.set_xlabel("time (s)")
     for ax in axes[:, 0]:
         ax.set_ylabel(f"joint {j + 1} (rad)")
-    handles = [plt.Line2D([], [], color=DEMO_COLOR, lw=1.6, label=f"demonstrated ({len(demos)})"),
-               plt.Line2D([], [], color=LEARNED_COLOR, lw=1.0, label=f"practised ({len(learned)})")]
+    handles = [_line(color=DEMO_COLOR, lw=1.6, label=f"demonstrated ({len(demos)})"),
+               _line(color=LEARNED_COLOR, lw=1.0, label=f"practised ({len(learned)})")]
     fig.legend(handles=handles, loc="upper center", ncol=2, bbox_to_anchor=(0.5, 0.955))
     fig.suptitle(f"Fig. 3: joint {j + 1} (the one moving most) at 9 positions: demonstrated vs practised movements")
     fig.tight_layout(rect=(0, 0, 1, 0.92))
     path = Path(path)
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return path
 
 
@@ -122,8 +125,7 @@ def fig4_cartesian_paths(demos, learned, cartesian_path, path) -> Path | None:
     first = cartesian_path(joint_path((list(demos) + list(learned))[0])[1])
     if first is None:
         return None
-    plt = _pyplot()
-    fig = plt.figure(figsize=(8, 7))
+    fig = _figure(figsize=(8, 7))
     ax = fig.add_subplot(projection="3d")
     for group, color, lw, label in ((learned, LEARNED_COLOR, 0.9, "practised"), (demos, DEMO_COLOR, 1.8, "demonstrated")):
         for i, mv in enumerate(group):
@@ -138,7 +140,6 @@ def fig4_cartesian_paths(demos, learned, cartesian_path, path) -> Path | None:
     fig.tight_layout()
     path = Path(path)
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return path
 
 
@@ -162,12 +163,11 @@ def fig5_rewards(test_queries, before, after, demo_queries, query_space, path) -
     ``test_queries``; demonstrations are blue stars. Columns split the test
     queries by their remaining query dimensions (for pouring the volume v).
     """
-    plt = _pyplot()
     tq = np.asarray(test_queries, dtype=float)
     dq = np.asarray(demo_queries, dtype=float)
     groups = _groups(tq, query_space)
-    fig, axes = plt.subplots(2, len(groups), figsize=(max(7.5, 4.6 * len(groups) + 1.4), 9.0), squeeze=False,
-                             layout="constrained")
+    fig = _figure(figsize=(max(7.5, 4.6 * len(groups) + 1.4), 9.0), layout="constrained")
+    axes = fig.subplots(2, len(groups), squeeze=False)
     y_dim = 1 if query_space.dim >= 2 else 0
     sc = None
     for r, (res, when) in enumerate(((before, "before"), (after, "after"))):
@@ -192,7 +192,6 @@ def fig5_rewards(test_queries, before, after, demo_queries, query_space, path) -
     fig.suptitle("Fig. 5: reward of generalization at in-between test queries,\nbefore (top) and after (bottom) practice")
     path = Path(path)
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return path
 
 
@@ -204,14 +203,16 @@ def fig6_generalized(generalizer, examples, test_queries, query_space, path, n_q
     most-moving joint of G(q) and of the ``n_neighbours`` database movements
     whose queries are nearest (normalized units).
     """
-    plt = _pyplot()
     tq = np.asarray(test_queries, dtype=float)
     picks = np.unique(np.linspace(0, len(tq) - 1, min(n_queries, len(tq))).round().astype(int))
     ex_paths = [joint_path(mv) for mv in examples]
     j = most_moving_joint(ex_paths)
     ex_unit = np.array([query_space.normalize(mv.query) for mv in examples])
-    fig, axes = plt.subplots(1, len(picks), figsize=(5.2 * len(picks), 4.6), squeeze=False)
-    colors = plt.cm.tab10(np.arange(n_neighbours) + 1)
+    fig = _figure(figsize=(5.2 * len(picks), 4.6))
+    axes = fig.subplots(1, len(picks), squeeze=False)
+    from matplotlib import colormaps
+
+    colors = colormaps["tab10"](np.arange(n_neighbours) + 1)
     for ax, i in zip(axes[0], picks):
         q = tq[i]
         d = np.linalg.norm(ex_unit - query_space.normalize(q), axis=1)
@@ -233,5 +234,4 @@ def fig6_generalized(generalizer, examples, test_queries, query_space, path, n_q
     fig.tight_layout(rect=(0, 0, 1, 0.9))
     path = Path(path)
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return path

@@ -22,12 +22,13 @@ their inputs), so a rerun after Ctrl-C repeats no finished rollout.
 from __future__ import annotations
 
 import json
-import sys
+import logging
 import time
 from pathlib import Path
 
 import numpy as np
 
+from kinpractice.experiments.demonstrations import record_demonstrations
 from kinpractice.experiments.evaluation import GENERALIZERS, evaluate_generalization, make_generalizer
 
 __all__ = ["fit_on_sources", "record_demonstrations", "reproduce_seed_a", "DATABASE_NAME", "SUMMARY_NAME"]
@@ -36,72 +37,12 @@ DATABASE_NAME = "knowledge.db"
 SUMMARY_NAME = "summary.json"
 RUN = "reproduce"
 
+logger = logging.getLogger(__name__)
+
 
 def _log(message: str, quiet: bool) -> None:
     if not quiet:
-        print(message, file=sys.stderr, flush=True)
-
-
-class _Demonstrate:
-    """Picklable job object: ``execute(_, query, seed)`` runs ``experiment.demonstrate`` (a Movement).
-
-    It lets a rollout backend (``map_execute``: serial, process pool or Ray)
-    run the teacher's demonstrations in parallel, like rollouts.
-    """
-
-    def __init__(self, experiment, task) -> None:
-        self.experiment, self.task, self.name = experiment, task, task.name
-
-    def execute(self, movement, query, seed: int = 0):
-        return self.experiment.demonstrate(self.task, query, int(seed))
-
-
-def record_demonstrations(experiment, task, kb, seed: int = 0, quiet: bool = True, backend="serial") -> list[int]:
-    """Add the teacher's demonstrations at ``experiment.demonstration_queries`` that ``kb`` lacks.
-
-    Demonstration ``i`` uses seed ``seed + i``; they run on ``backend``
-    (in parallel with a process pool) and are added in query order. A query
-    already demonstrated (same point within 1e-9 of its range) is skipped, so
-    an interrupted recording continues where it stopped. Demonstrations at
-    other queries (recorded with another task configuration) are refused
-    with ValueError. Returns the ids of all demonstrations of the task, in
-    query order.
-    """
-    from kinpractice.learn import make_backend
-
-    queries = experiment.demonstration_queries(task)
-    span = np.asarray(task.query_space.high) - np.asarray(task.query_space.low)
-    have = kb.movements(task.name, "demonstration", with_trajectory=False)
-
-    def existing(q):
-        return next((mv.id for mv in have if np.all(np.abs(mv.query - q) <= 1e-9 * span)), None)
-
-    foreign = [mv.query.tolist() for mv in have
-               if not np.any(np.all(np.abs(queries - mv.query) <= 1e-9 * span, axis=1))]
-    if foreign:
-        raise ValueError(
-            f"{kb.path} holds demonstrations of {task.name!r} at {len(foreign)} queries the task does not "
-            f"demonstrate at (e.g. {np.round(foreign[0], 6).tolist()}): its configuration changed since they "
-            "were recorded; use a new database or report folder"
-        )
-    missing = [(i, q) for i, q in enumerate(queries) if existing(q) is None]
-    if missing:
-        _log(f"  the teacher demonstrates at {len(missing)} of {len(queries)} queries", quiet)
-        own = isinstance(backend, str)
-        runner = make_backend(backend) if own else backend
-        # One batch per round of workers, each committed at once: an interrupted recording keeps
-        # what was finished.
-        width = max(1, int(getattr(runner, "max_workers", 1) or 1))
-        try:
-            for lo in range(0, len(missing), width):
-                chunk = missing[lo: lo + width]
-                kb.add_many(runner.map_execute(_Demonstrate(experiment, task),
-                                               [(None, q, int(seed) + i) for i, q in chunk]))
-        finally:
-            if own:
-                runner.close()
-    have = kb.movements(task.name, "demonstration", with_trajectory=False)
-    return [existing(q) for q in queries]
+        logger.info(message)
 
 
 def _cached_evaluation(kb, key: str, inputs: dict, compute) -> dict:

@@ -31,7 +31,6 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from kinpractice.tasks.base import Outcome, QuerySpace
-from kinpractice.tasks.base import load_queries_file as _load_queries
 from kinpractice.tasks.pouring.teacher import (
     BOTTLE_IN_FLANGE_ROTATION,
     PourScript,
@@ -472,205 +471,24 @@ class PouringTask:
         return Outcome(reward_eq7(glass_l, spill_l), measurements, trajectory, None)
 
 
-# ---------------------------------------------------------------------- knowledge
-def fit_demonstration(recording, n_basis: int = N_BASIS):
-    """Joint-space DMP (seed A eqs. 2-5, N = 20 basis functions) fitted to a recording's y, yd, ydd."""
-    from kinpractice.primitives import DMP
-
-    return DMP.fit(recording.t, recording.y, n_basis=n_basis, yd=recording.yd, ydd=recording.ydd)
-
-
-def movement_record(task: PouringTask, query, dmp, recording=None, outcome: Outcome | None = None,
-                    seed: int | None = None, source: str = "demonstration"):
-    """A knowledge-database :class:`~kinpractice.knowledge.Movement` for a pouring DMP.
-
-    ``parameters`` = ``dmp.to_vector()``; ``layout`` says how to read it back
-    (``DMP.from_vector(parameters, y0, n_basis)``); ``trajectory`` is the
-    recording (t, y, yd, ydd, tool pose) when given, else the executed one;
-    ``reward`` and ``measurements`` come from the replay ``outcome``.
-    """
-    from kinpractice.knowledge import Movement, dmp_layout
-
-    layout = {**dmp_layout(dmp), "joint_names": list(recording.joint_names) if recording is not None else []}
-    if recording is not None:
-        trajectory = {"t": recording.t, "y": recording.y, "yd": recording.yd, "ydd": recording.ydd,
-                      "tool_pos": recording.tool_pos, "tool_quat": recording.tool_quat}
-    elif outcome is not None:
-        trajectory = {k: np.asarray(v) for k, v in outcome.trajectory.items()}
-    else:
-        trajectory = {}
-    extra = {}
-    if recording is not None:
-        extra["teacher"] = {k: (v if isinstance(v, (str, int)) else float(v)) for k, v in recording.info.items()}
-    if outcome is not None and outcome.failure:
-        extra["failure"] = outcome.failure
-    return Movement(
-        task=task.name,
-        query=np.asarray(query, dtype=float),
-        parameters=dmp.to_vector(),
-        layout=layout,
-        trajectory=trajectory,
-        source=source,
-        reward=None if outcome is None else float(outcome.reward),
-        measurements={} if outcome is None else dict(outcome.measurements),
-        seed=seed,
-        extra=extra,
-    )
-
-
-# ---------------------------------------------------------------------- command line
-def load_queries_file(path, task: PouringTask) -> np.ndarray:
-    """Queries from a JSON file holding a list of [x, y, v] (metres, metres, litres); every one validated."""
-    return _load_queries(path, task.query_space, check=task.check_query)
-
-
-def parse_query(text: str, task: PouringTask) -> np.ndarray:
-    """``"X,Y,V"`` (metres, metres, litres) -> validated query."""
-    parts = str(text).split(",")
-    try:
-        values = [float(v) for v in parts]
-    except ValueError:
-        values = []
-    if len(values) != 3:
-        raise ValueError(f"--query must be X,Y,V (three numbers: metres, metres, litres), got {text!r}")
-    return task.check_query(values)
-
-
-def _check_output_path(path, suffix: str | None = None):
-    from pathlib import Path
-
-    path = Path(path)
-    if suffix is not None and path.suffix.lower() != suffix:
-        raise ValueError(f"--out must name a {suffix} file, got {str(path)!r}")
-    if path.is_dir():
-        raise IsADirectoryError(f"--out {path} is a directory")
-    if not path.parent.exists():
-        raise FileNotFoundError(f"the directory of --out {path} does not exist")
-    return path
-
-
-def record_demonstrations(task: PouringTask, queries, kb, seed: int = 0, progress: bool = True, log=print):
-    """Demonstrate at every query, fit the DMP (N = 20), replay it open loop, add the Movement to ``kb``.
-
-    Returns a list of (movement id, query, Outcome of the replay).
-    """
-    from tqdm import tqdm
-
-    results = []
-    bar = tqdm(list(queries), desc="pouring demonstrations", unit="demo", disable=not progress)
-    for k, q in enumerate(bar):
-        recording = task.demonstrate(q, seed=seed + k)
-        dmp = fit_demonstration(recording)
-        outcome = task.execute(dmp, q, seed=seed + k)
-        movement_id = kb.add(movement_record(task, q, dmp, recording, outcome, seed=seed + k))
-        m = outcome.measurements
-        line = (f"demo {movement_id}: q=[{q[0]:.3f}, {q[1]:.3f}, {q[2]:.2f}] R={outcome.reward:.3f}"
-                + (f" glass={m['glass_l']:.3f} l (true {m['glass_l_true']:.3f}) poured={m['poured_l']:.3f} l "
-                   f"(true {m['poured_l_true']:.3f}) spill={m['spill_l']:.3f} l (true {m['spill_l_true']:.3f})"
-                   if m else "") + (f" FAILED: {outcome.failure}" if outcome.failed else ""))
-        if log is not None:
-            (bar.write if progress else log)(line)
-        results.append((movement_id, q, outcome))
-    return results
-
-
-def _run_record(args) -> int:
-    from kinpractice.knowledge import KnowledgeBase
-
-    task = PouringTask()
-    queries = task.corner_queries() if args.queries is None else load_queries_file(args.queries, task)
-    out = _check_output_path(args.out)
-    with KnowledgeBase(out, create=True) as kb:
-        results = record_demonstrations(task, queries, kb, seed=args.seed, progress=not args.no_progress)
-    rewards = [o.reward for _, _, o in results]
-    print(f"recorded {len(results)} pouring demonstrations in {out}; replay R min {min(rewards):.3f}, "
-          f"mean {np.mean(rewards):.3f}")
-    return 0
-
-
-def register_record(subparsers) -> str:
-    """Add ``record pouring`` (the extension point of :mod:`kinpractice.commands.record`); returns the task name."""
-    p = subparsers.add_parser(
-        "pouring", help="record pouring demonstrations (default: seed A's eight) into a knowledge database",
-        description="The scripted teacher pours 0.2 l at every query by kinesthetic guiding; each demonstration "
-                    "is fitted as a DMP (20 basis functions), replayed open loop and stored with its reward.",
-    )
-    p.add_argument("--out", required=True, help="knowledge database file (SQLite), created if missing")
-    p.add_argument("--queries", default=None,
-                   help="JSON file with a list of [x, y, v] (m, m, l); default: the four corners x {0.3, 1.0} l")
-    p.add_argument("--seed", type=int, default=0, help="seed of the first demonstration (default 0)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.set_defaults(func=_run_record)
-    return "pouring"
-
-
-def render_pour(task: PouringTask, query, out, seed: int = 0, fps: float = 10.0, width: int = 320,
-                height: int = 240) -> dict:
-    """Animated GIF of the teacher's pour at ``query`` (B's Camera, TinyRenderer); returns a summary."""
-    from kinpractice.sim.camera import Camera
-    from kinpractice.tasks.pouring.teacher import guide_pour
-
-    q = task.check_query(query)
-    frames = []
-    with PouringScene(task.config, q[:2], q[2], seed) as scene:
-        scene.settle_and_tare()
-        camera = Camera(scene.world, eye_m=(q[0] + 0.75, q[1] - 0.45, 1.3), target_m=(q[0], q[1] + 0.1, 0.97),
-                        width=width, height=height)
-        every = max(1, int(round(1.0 / (fps * scene.world.timestep_s))))
-        count = {"n": 0}
-
-        def grab() -> None:
-            count["n"] += 1
-            if count["n"] % every == 0:
-                frames.append(camera.frame())
-
-        frames.append(camera.frame())
-        scene.world.add_post_step(grab)
-        recording = guide_pour(scene, q[2], q[:2], task.config.script, seed)
-        scene.settle_liquid()
-        scene.world.remove_post_step(grab)
-        frames.append(camera.frame())
-        glass_l = scene.scale_l()
-    Camera.save_gif(frames, out, fps=fps)
-    return {"frames": len(frames), "glass_l": glass_l, "duration_s": recording.duration_s}
-
-
-def _run_render(args) -> int:
-    task = PouringTask()
-    query = parse_query(args.query, task)
-    out = _check_output_path(args.out, ".gif")
-    if not (0 < args.fps <= 50):
-        raise ValueError(f"--fps must be in (0, 50], got {args.fps}")
-    info = render_pour(task, query, out, seed=args.seed, fps=args.fps)
-    print(f"wrote {out}: {info['frames']} frames of a {info['duration_s']:.1f} s pour; "
-          f"the scale reads {info['glass_l']:.3f} l")
-    return 0
-
-
-def register_render(subparsers) -> str:
-    """Add ``render pouring`` (the extension point of :mod:`kinpractice.commands.render`); returns the task name."""
-    p = subparsers.add_parser("pouring", help="animated GIF of the teacher's pour at a query point")
-    p.add_argument("--query", required=True, help="X,Y,V: glass position (m, m) and litres in the bottle")
-    p.add_argument("--out", required=True, help="output .gif file")
-    p.add_argument("--seed", type=int, default=0, help="seed of the teacher (default 0)")
-    p.add_argument("--fps", type=float, default=10.0, help="frames per second of the GIF (default 10)")
-    p.set_defaults(func=_run_render)
-    return "pouring"
-
-
 __all__ = [
     "N_BASIS",
     "TARGET_L",
     "PouringConfig",
     "PouringScene",
     "PouringTask",
-    "fit_demonstration",
-    "load_queries_file",
-    "movement_record",
-    "parse_query",
-    "record_demonstrations",
-    "register_record",
-    "register_render",
-    "render_pour",
     "reward_eq7",
 ]
+
+
+def __getattr__(name: str):
+    # The movement records and the renderer moved to their own modules; old imports keep working.
+    if name in ("fit_demonstration", "movement_record"):
+        from kinpractice.tasks.pouring import records
+
+        return getattr(records, name)
+    if name == "render_pour":
+        from kinpractice.tasks.pouring.render import render_pour
+
+        return render_pour
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

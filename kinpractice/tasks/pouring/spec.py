@@ -1,0 +1,111 @@
+"""The pouring task's experiment facts (the structured-exploration paper, section IV): pour 0.2 l into a
+glass at 4 positions from a bottle holding 0.3-1.0 l.
+
+Pieces for the task-agnostic experiment code:
+
+- demonstrations: the teacher pours at the 8 corners of the query box
+  (4 glass positions x 2 volumes, 0.3 l and 1.0 l; Fig. 2 of the paper), each
+  demonstration fitted as a 7-DoF joint DMP with 20 basis functions and
+  replayed once, so its own reward is stored with it;
+- test queries: a grid strictly inside the box (Fig. 5: "test points situated
+  in-between query points"): glass positions at 1/4, 1/2, 3/4 of each side
+  and volumes at 1/3 and 2/3 of the range (18 points; ``quick``: 4 points);
+- metrics from the sensor readings: filling error ``|0.2 - m_g|`` and spill
+  ``m_s`` in litres (the terms of eq. 7), with the simulator's ground truth
+  beside them (``*_true``);
+- Fig. 4: tool (flange) positions by the arm's numpy forward kinematics;
+- the renderer: an animated GIF of the teacher's pour.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from kinpractice.tasks.spec import TaskSpec
+
+__all__ = ["PouringSpec", "PouringExperiment"]
+
+TARGET_L = 0.2
+
+
+class PouringSpec(TaskSpec):
+    """The experiment facts of :class:`kinpractice.tasks.pouring.task.PouringTask`."""
+
+    name = "pouring"
+    description = "pour 0.2 l into a glass at (x, y) from a bottle holding v litres (structured-exploration paper)"
+    metric_units = {"fill_error_l": "l", "spill_l": "l", "fill_error_l_true": "l", "spill_l_true": "l",
+                    "scale_error_l": "l", "ft_error_l": "l"}
+    n_basis = 20
+    paper = {
+        "source": "the structured-exploration paper (pouring), section IV",
+        "demonstrations": 8,
+        "new_movements": 40,
+        "executions_per_new_movement": 10,
+        "fill_error_l": {"before": 0.08, "after": 0.02},
+        "spill_l": {"before": 0.03, "after": 0.0},
+    }
+
+    def make_task(self):
+        from kinpractice.tasks.pouring.task import PouringTask
+
+        return PouringTask()
+
+    def demonstration_queries(self, task) -> np.ndarray:
+        return task.corner_queries()
+
+    def demonstrate(self, task, query, seed: int):
+        from kinpractice.tasks.pouring.records import fit_demonstration, movement_record
+
+        recording = task.demonstrate(query, seed=seed)
+        dmp = fit_demonstration(recording, n_basis=self.n_basis)
+        replay = task.execute(dmp, query, seed=seed)
+        return movement_record(task, query, dmp, recording=recording, outcome=replay, seed=seed,
+                               source="demonstration")
+
+    def metrics(self, outcome) -> dict[str, float]:
+        m = outcome.measurements
+        out = {"fill_error_l": abs(TARGET_L - float(m["glass_l"])), "spill_l": max(0.0, float(m["spill_l"]))}
+        if "glass_l_true" in m and "spill_l_true" in m:
+            out["fill_error_l_true"] = abs(TARGET_L - float(m["glass_l_true"]))
+            out["spill_l_true"] = float(m["spill_l_true"])
+        # How far the sensors the reward uses are from the simulator's bookkeeping (litres).
+        for key, name in (("glass_error_l", "scale_error_l"), ("poured_error_l", "ft_error_l")):
+            if key in m:
+                out[name] = abs(float(m[key]))
+        return out
+
+    def cartesian_path(self, q):
+        from kinpractice.sim import KinematicChain, pose_matrix
+        from kinpractice.tasks.pouring.task import PouringConfig
+
+        chain = KinematicChain(base_in_world=pose_matrix(PouringConfig().base_position_m, (1.0, 0.0, 0.0, 0.0)))
+        return np.array([chain.fk(row)[0] for row in np.asarray(q, dtype=float)])
+
+    def search_config(self, **overrides):
+        """Threshold R >= 0.95 (filling error plus spill within 0.01 l); budget 40 executions.
+
+        The paper does not state its threshold. Measured with ``reproduce pouring
+        --quick`` (seed 0, 6 new movements, 4 test queries, 2 workers): at
+        0.95, 6 of 6 accepted, 21.7 executions per accepted movement, mean
+        filling error of GPR generalization 0.066 -> 0.033 l (LWR 0.036 ->
+        0.007 l); at 0.9, 5 of 6, 26.2 executions, GPR 0.066 -> 0.061 l (LWR
+        0.036 -> 0.009 l). Examples only just inside 0.02 l teach the
+        generalizer little about the in-between points. The whole experiment
+        at 0.95 (40 new movements, 18 test queries): 39 of 40 accepted, 11.3
+        executions per accepted movement, GPR 0.051 -> 0.007 l filling error
+        and 0.043 -> 0.003 l spill.
+        """
+        from kinpractice.learn import StructuredSearchConfig
+
+        return StructuredSearchConfig(**{"threshold": 0.95, "max_executions": 40, **overrides})
+
+    def render(self, task, query, out, seed: int = 0, fps: float = 10.0):
+        """The teacher's pour at ``query`` as a GIF; summary: frames, the scale's reading (litres), seconds."""
+        from kinpractice.tasks.pouring.render import render_pour
+
+        info = render_pour(task, query, out, seed=seed, fps=fps)
+        return {"frames": info["frames"], "pour_duration_s": info["duration_s"], "scale_reads_l": info["glass_l"]}
+
+
+#: The name the experiments knew this class by.
+PouringExperiment = PouringSpec
