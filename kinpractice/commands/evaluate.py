@@ -61,9 +61,10 @@ def run(args: argparse.Namespace) -> int:
 def format_evaluation(report: dict, query_space) -> str:
     """A small table: one line per query, then the means."""
     metric_names = [k for k in report["mean"] if k != "reward"]
-    units = report["units"]
+    # Dimensionless quantities (the reward, a hit count) carry no unit word.
+    units = {k: ("" if u == "1" else u) for k, u in report["units"].items()}
     head = [f"{n} ({u})" for n, u in zip(query_space.names, query_space.units)] + ["R"] + [
-        f"{k} ({units.get(k, '')})" for k in metric_names]
+        f"{k} ({units[k]})" if units.get(k) else k for k in metric_names]
     lines = [f"{report['task']}: generalization ({report['method']}, {report['examples']} examples) at "
              f"{report['rollouts']} test queries", "  " + "  ".join(f"{h:>14}" for h in head)]
 

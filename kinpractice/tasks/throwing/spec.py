@@ -46,6 +46,10 @@ AIM_TOLERANCE_M = 0.05
 DEMONSTRATION_BOX = ((0.35, 0.65), (0.55, 0.85))
 #: Basis functions per joint of the demonstrations' DMPs.
 N_BASIS = 25
+#: A joint DMP is rolled out for this many tau: until its phase has decayed to exp(-3) and the arm
+#: has come to rest at the goal. Cut at tau (x = exp(-2)), a practised throw may still move, and the
+#: arm's stop then exceeds a joint's velocity limit.
+ROLLOUT_TAUS = 1.5
 
 
 @dataclass
@@ -55,18 +59,30 @@ class JointSpaceThrowing:
     Parameters
     ----------
     throwing : ThrowingTask
-        The throw's physics and query space; its name is this task's name.
+        The throw's physics; its name is this task's name.
+    box : ((float, float), (float, float))
+        The query space: low and high (distance m, angle rad) of the basket
+        positions, inside the throwing task's. As for pouring, it is the box
+        whose corners the teacher demonstrates at, so that practice spreads
+        its new queries where generalization interpolates.
     """
 
     throwing: object = field(default=None)
+    box: tuple = DEMONSTRATION_BOX
 
     def __post_init__(self) -> None:
+        from kinpractice.tasks.base import QuerySpace
+
         if self.throwing is None:
             from kinpractice.tasks.throwing.task import ThrowingTask
 
             self.throwing = ThrowingTask()
         self.name = self.throwing.name
-        self.query_space = self.throwing.query_space
+        inner = self.throwing.query_space
+        for corner in self.box:
+            inner.validate(corner)
+        self.query_space = QuerySpace(inner.names, inner.units, tuple(map(float, self.box[0])),
+                                      tuple(map(float, self.box[1])))
 
     def spoon_path(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Spoon-frame positions (T, 3) metres and quaternions (T, 4) w-x-y-z of joint angles q (T, 7) radians."""
@@ -84,9 +100,9 @@ class JointSpaceThrowing:
         """
         from kinpractice.tasks.base import Outcome
 
-        target = self.throwing.target_xy(query)
+        target = self.throwing.target_xy(self.query_space.validate(query))
         try:
-            tr = movement.rollout(self.throwing.scene.timestep_s, movement.tau)
+            tr = movement.rollout(self.throwing.scene.timestep_s, ROLLOUT_TAUS * movement.tau)
         except (ValueError, FloatingPointError, np.linalg.LinAlgError) as exc:
             return Outcome(0.0, {"target_x": float(target[0]), "target_y": float(target[1])}, {},
                            f"DMP rollout failed: {exc}")
@@ -128,7 +144,7 @@ class ThrowingSpec(TaskSpec):
         return JointSpaceThrowing()
 
     def demonstration_queries(self, task) -> np.ndarray:
-        (d0, a0), (d1, a1) = DEMONSTRATION_BOX
+        (d0, a0), (d1, a1) = task.query_space.low, task.query_space.high
         return np.array([[d, a] for d in (d0, d1) for a in (a0, a1)])
 
     def _throw(self, task, t, q, x, query, seed):
@@ -218,7 +234,7 @@ class ThrowingSpec(TaskSpec):
             extra["failure"] = outcome.failure
         mv = Movement.from_outcome(task.name, query, dmp.to_vector(), dmp_layout(dmp), outcome,
                                    source="demonstration", seed=int(seed), extra=extra)
-        tr = dmp.rollout(task.throwing.scene.timestep_s, dmp.tau)
+        tr = dmp.rollout(task.throwing.scene.timestep_s, ROLLOUT_TAUS * dmp.tau)
         mv.trajectory = {"t": np.asarray(tr.t), "q": np.asarray(tr.y)}
         return mv
 
@@ -234,15 +250,23 @@ class ThrowingSpec(TaskSpec):
         return np.asarray(fk_batch(default_spoon_chain(), np.asarray(q, dtype=float))[0])
 
     def search_config(self, **overrides):
-        """Threshold R >= 0.94: the exact reward ``exp(-e / 0.5 m)`` of a landing within 3 cm of the basket centre.
+        """Threshold: the exact reward ``exp(-e / 0.5 m)`` of a landing the teacher's :data:`AIM_TOLERANCE_M` away.
 
-        Goal exploration 0.02 rad per joint (a 2 cm change of the release point
-        moves the landing by about 10 cm), duration exploration 0.01 s.
+        A practised throw is accepted when it lands as close to the basket
+        centre as the teacher's demonstrations must (R >= 0.905, 5 cm).
+
+        Query exploration 0.1 of the box (2 cm of distance, 0.02 rad of angle:
+        a throw that lands short is corrected mostly by asking the generalizer
+        for a farther basket), goal exploration 0.02 rad per joint, duration
+        exploration 0.01 s.
         """
         from kinpractice.learn import StructuredSearchConfig
 
-        return StructuredSearchConfig(**{"threshold": 0.94, "max_executions": 40, "goal_noise": 0.02,
-                                         "duration_noise": 0.01, **overrides})
+        from kinpractice.tasks.throwing.rewards import EXACT_SCALE_M
+
+        threshold = float(np.exp(-AIM_TOLERANCE_M / EXACT_SCALE_M))
+        return StructuredSearchConfig(**{"threshold": threshold, "max_executions": 40, "query_noise": 0.1,
+                                         "goal_noise": 0.02, "duration_noise": 0.01, **overrides})
 
     def render(self, task, query, out, seed: int = 0, fps: float = 20.0):
         """The teacher's unaimed Cartesian-DMP flick thrown at ``query``, as a GIF; summary: frames, landing."""
