@@ -34,20 +34,6 @@ def add_backend_options(parser: argparse.ArgumentParser, default: str = "process
     parser.add_argument("--workers", type=int, default=None, help="worker processes (default: all cores)")
 
 
-def check_output_file(path, option: str = "--out", suffix: str | None = None):
-    """``path`` as a Path if it can be written as a file: ValueError / IsADirectoryError / FileNotFoundError if not."""
-    from pathlib import Path
-
-    path = Path(path)
-    if suffix is not None and path.suffix.lower() != suffix:
-        raise ValueError(f"{option} must name a {suffix} file, got {str(path)!r}")
-    if path.is_dir():
-        raise IsADirectoryError(f"{option} {path} is a directory")
-    if not path.parent.exists():
-        raise FileNotFoundError(f"the directory of {option} {path} does not exist")
-    return path
-
-
 def parse_query(text: str, task) -> "np.ndarray":  # noqa: F821
     """``"A,B,..."`` (the task's query units) -> a query validated by the task (``check_query`` if it has one)."""
     import numpy as np

@@ -10,7 +10,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from kinpractice.commands._tasks import add_backend_options, add_task_argument, check_output_file, check_workers, spec_of
+from kinpractice.commands._output import FILE_RULE, check_seed, output_file
+from kinpractice.commands._tasks import add_backend_options, add_task_argument, check_workers, spec_of
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -21,7 +22,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "its reward. Queries already demonstrated in the database are skipped.",
     )
     add_task_argument(p, "record")
-    p.add_argument("--out", type=Path, required=True, help="knowledge database file (SQLite), created if missing")
+    p.add_argument("--out", type=Path, required=True, help=f"knowledge database file (SQLite), created if missing ({FILE_RULE})")
     p.add_argument("--queries", type=Path, default=None, metavar="FILE",
                    help="JSON list of queries in the task's units; default: the task's demonstration queries")
     p.add_argument("--seed", type=int, default=0, help="seed of the first demonstration (default 0)")
@@ -41,22 +42,21 @@ def run(args: argparse.Namespace) -> int:
 
     spec = spec_of(args)
     check_workers(args)
+    check_seed(args.seed)
     task = spec.make_task()
     queries = None
     if args.queries is not None:
         queries = load_queries_file(args.queries, task.query_space, check=getattr(task, "check_query", None))
-    out = check_output_file(args.out)
+    out = output_file(args.out)
     n = len(spec.demonstration_queries(task)) if queries is None else len(queries)
-    bar = None
-    if not args.no_progress:
-        from tqdm import tqdm
+    from kinpractice.progress import Progress
 
-        bar = tqdm(total=n, desc=f"{task.name} demonstrations", unit="demo", leave=False)
+    bar = Progress(n, desc=f"{task.name} demonstrations", unit="demo", enabled=not args.no_progress)
+    state = {"done": 0}
 
     def progress(done, total):
-        if bar is not None:
-            bar.reset(total=total)
-            bar.update(done)
+        bar.update(done - state["done"])
+        state["done"] = done
 
     try:
         with KnowledgeBase(out, create=True) as kb, stdout_to_stderr(), make_backend(args.backend, args.workers) as b:
@@ -65,8 +65,7 @@ def run(args: argparse.Namespace) -> int:
             movements = [kb.get(i, with_trajectory=False) for i in ids]
             total = kb.count(task.name, "demonstration")
     finally:
-        if bar is not None:
-            bar.close()
+        bar.close()
     rewards = [mv.reward for mv in movements if mv.reward is not None]
     failed = sum(1 for mv in movements if mv.extra.get("failure"))
     replay = (f"; replay R min {min(rewards):.3f}, mean {float(np.mean(rewards)):.3f}" if rewards else "")

@@ -12,8 +12,8 @@ The task's spec (:mod:`kinpractice.tasks.registry`) names the experiment
   (``kinpractice throw``'s pipeline).
 
 The options after TASK belong to that experiment (``reproduce TASK --help``
-lists them), so the task is resolved, and its modules imported, only when the
-command runs.
+lists them). A ``module:name`` task gets its parser when the command line
+names it.
 """
 
 from __future__ import annotations
@@ -22,6 +22,7 @@ import argparse
 import json
 from pathlib import Path
 
+from kinpractice.commands._output import DIRECTORY_RULE
 from kinpractice.commands.practice import add_search_options, search_config
 
 
@@ -32,38 +33,93 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "reproduce",
         help="reproduce a paper's experiment on a task end to end (report folder with summary, database, figures)",
         description="Reproduce the experiment of the paper a task belongs to, end to end, into a report folder. "
-        f"Tasks: {', '.join(task_names())}, or MODULE:NAME. `kinpractice reproduce TASK --help` lists the "
-        "experiment's options.",
+        "TASK is a registered task or MODULE:NAME of a module that registers one; `kinpractice reproduce TASK "
+        "--help` lists the experiment's options.",
     )
-    parser.add_argument("task", metavar="TASK", nargs="?", help="the task (its spec names the experiment)")
-    parser.add_argument("options", nargs=argparse.REMAINDER, help="options of the task's experiment")
-    parser.set_defaults(func=lambda args: _run(parser, args))
+    names = parser.add_subparsers(dest="experiment", metavar="TASK", action=_TaskParsers)
+    parser.set_defaults(func=lambda args: _missing(parser))
+    for name in task_names():
+        _add_task_parser(names, name)
 
 
-def _run(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
+class _TaskParsers(argparse._SubParsersAction):
+    """Sub-parsers by task name; a ``module:name`` not seen yet gets its parser when it is asked for."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        name = values[0]
+        if name not in self._name_parser_map and ":" in name:
+            try:
+                _add_task_parser(self, name, strict=True)
+            except ValueError as exc:
+                parser.error(str(exc))
+        return super().__call__(parser, namespace, values, option_string)
+
+
+def _add_task_parser(names, name: str, strict: bool = False) -> None:
+    """The ``reproduce NAME`` parser with the options of the experiment the task's spec names."""
     from kinpractice.tasks.registry import get_spec
 
-    if args.task is None:
-        parser.print_help()
-        return 2
-    spec = get_spec(args.task)
-    sub = argparse.ArgumentParser(prog=f"kinpractice reproduce {args.task}")
+    try:
+        spec = get_spec(name)
+    except Exception as exc:  # a broken third-party task is reported when it is asked for, not at every start
+        if strict:
+            raise ValueError(str(exc)) from exc
+        sub = names.add_parser(name, help="(unavailable)", add_help=False)
+        sub.set_defaults(func=_unavailable(name, f"{type(exc).__name__}: {exc}"))
+        return
     if spec.reproduces == "structured":
-        sub.description = (f"The structured-exploration paper end to end on {spec.name}: {spec.description}. "
-                           "Writes summary.json, knowledge.db and figures/ into --out. Resumable: after Ctrl-C run "
-                           "the same command again; recorded demonstrations, the practice state and finished "
-                           "evaluations in the folder's database are reused.")
+        help = f"the structured-exploration paper end to end on {spec.name}: {spec.description}"
+        sub = names.add_parser(name, help=help, description=help + ". Writes summary.json, report.html, "
+                               "knowledge.db and figures/ into --out. Resumable: after Ctrl-C run the same command "
+                               "again; recorded demonstrations, the practice state and finished evaluations in the "
+                               "folder's database are reused.")
         add_structured_arguments(sub, spec)
-        return run_structured(sub.parse_args(args.options), args.task)
-    if spec.reproduces == "autoencoder":
+        sub.set_defaults(func=_checked(lambda args: run_structured(args, name)))
+    elif spec.reproduces == "autoencoder":
         from kinpractice.commands.throw import add_reproduce_arguments, run_reproduce
 
-        sub.description = (f"The autoencoder paper end to end on {spec.name}: collect roll-outs, study the "
-                           "autoencoder, learn in latent versus parameter space. Resumable.")
+        help = (f"the autoencoder paper end to end on {spec.name}: collect roll-outs, study the autoencoder, "
+                "learn in latent versus parameter space")
+        sub = names.add_parser(name, help=help, description=help + ". Resumable: rerun the same command and the "
+                               "folder's database, model, study and finished cases are reused.")
         add_reproduce_arguments(sub)
-        return run_reproduce(sub.parse_args(args.options))
-    raise ValueError(f"the task {args.task!r} names the experiment {spec.reproduces!r}; expected 'structured' "
-                     "or 'autoencoder'")
+        sub.set_defaults(func=_checked(run_reproduce))
+    else:
+        sub = names.add_parser(name, help="(unavailable)", add_help=False)
+        sub.set_defaults(func=_unavailable(name, f"its spec names the experiment {spec.reproduces!r}; expected "
+                                          "'structured' or 'autoencoder'"))
+        return
+    if strict:
+        # Parsers made after the command line was built get the options every simulation command has.
+        from kinpractice.commands._gui import add_gui_options
+
+        add_gui_options(sub)
+
+
+def _checked(run):
+    """``run`` after checking the report folder (``--out``) and ``--seed``, before any work."""
+    from kinpractice.commands._output import check_seed, output_folder
+
+    def checked(args: argparse.Namespace) -> int:
+        if getattr(args, "out", None) is not None:
+            output_folder(args.out, "--out")
+        if getattr(args, "seed", None) is not None:
+            check_seed(args.seed)
+        return run(args)
+
+    return checked
+
+
+def _unavailable(name: str, error: str):
+    def run(args: argparse.Namespace) -> int:
+        raise ValueError(f"the reproduction of {name!r} cannot be set up: {error}")
+
+    return run
+
+
+def _missing(parser: argparse.ArgumentParser) -> int:
+    parser.print_help()
+    return 2
 
 
 def add_structured_arguments(parser: argparse.ArgumentParser, spec) -> None:
@@ -72,7 +128,8 @@ def add_structured_arguments(parser: argparse.ArgumentParser, spec) -> None:
     parser.add_argument("--quick", action="store_true",
                         help=f"{n_quick} new movements instead of {n_new} and fewer test queries")
     parser.add_argument("--out", type=Path, default=Path(f"reproduce-{spec.name}"),
-                        help=f"report folder (default: ./reproduce-{spec.name}); a rerun continues in it")
+                        help=f"report folder (default: ./reproduce-{spec.name}; {DIRECTORY_RULE}); a rerun "
+                        "continues in it")
     parser.add_argument("--add", type=int, default=None, metavar="N",
                         help=f"new movements to practise (default {n_new}, with --quick {n_quick})")
     parser.add_argument("--demos", type=Path, default=None, metavar="DB",
@@ -133,7 +190,8 @@ def format_summary(summary: dict, out: Path) -> str:
             lines.append(f"    mean {k:<18} {paper[k]['before']:>10.3f} l -> {paper[k]['after']:.3f} l")
     if "executions_per_new_movement" in paper:
         lines.append(f"    about {paper['executions_per_new_movement']} executions per new movement")
-    lines.append(f"  report: {out / 'summary.json'}; database: {out / summary['database']}")
+    lines.append(f"  report: {out / 'report.html'}; summary: {out / 'summary.json'}; database: "
+                 f"{out / summary['database']}")
     lines.append("  figures: " + ", ".join(str(out / p) for p in summary["figures"].values()))
     lines.append(f"  wall time {summary['wall_time_s']:.0f} s")
     return "\n".join(lines)

@@ -132,19 +132,36 @@ class TaskSpec(ABC):
     #: Frames per second of :meth:`render`'s GIF by default.
     render_fps: float = 10.0
 
-    def render(self, task, query, out, seed: int = 0, fps: float = 10.0) -> dict[str, Any]:
-        """Write an animated GIF of one execution at ``query`` to ``out``; returns a summary.
+    def render(self, task, query, out, seed: int = 0, fps: float = 10.0, width: int = 640,
+               height: int = 480) -> dict[str, Any]:
+        """Write an animated GIF (``width`` x ``height`` pixels) of one execution at ``query`` to ``out``.
 
-        The summary holds at least ``frames``; every other entry is a number or a
-        string describing the execution (printed by ``kinpractice render``).
-        Raises NotImplementedError for a task without a renderer.
+        Returns a summary holding at least ``frames``; every other entry is a
+        number or a string describing the execution (printed by ``kinpractice
+        render``). Raises NotImplementedError for a task without a renderer.
         """
         raise NotImplementedError(f"the task {self.name!r} has no renderer")
+
+    def render_compare(self, task, db_before, db_after, query, out, seed: int = 0, fps: float = 10.0,
+                       width: int = 1280, height: int = 480) -> dict[str, Any]:
+        """A GIF (or PNG) of the generalized movement at ``query`` before and after practice, side by side.
+
+        ``db_after`` None: ``db_before`` is a database grown by practice, and
+        "before" is generalization from its demonstrations alone. Returns a
+        summary as :meth:`render` does. Raises NotImplementedError when the
+        task has no such picture.
+        """
+        raise NotImplementedError(f"the task {self.name!r} has no before/after picture")
 
     @property
     def can_render(self) -> bool:
         """Whether this spec overrides :meth:`render`."""
         return type(self).render is not TaskSpec.render
+
+    @property
+    def can_render_compare(self) -> bool:
+        """Whether this spec overrides :meth:`render_compare`."""
+        return type(self).render_compare is not TaskSpec.render_compare
 
     def latent_setup(self, task):
         """A :class:`kinpractice.latent.setup.LatentSetup` for the autoencoder paper's pipeline, or None."""

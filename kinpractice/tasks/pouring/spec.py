@@ -99,12 +99,22 @@ class PouringSpec(TaskSpec):
 
         return StructuredSearchConfig(**{"threshold": 0.95, "max_executions": 40, **overrides})
 
-    def render(self, task, query, out, seed: int = 0, fps: float = 10.0):
+    def render(self, task, query, out, seed: int = 0, fps: float = 10.0, width: int = 640, height: int = 480):
         """The teacher's pour at ``query`` as a GIF; summary: frames, the scale's reading (litres), seconds."""
         from kinpractice.tasks.pouring.render import render_pour
 
-        info = render_pour(task, query, out, seed=seed, fps=fps)
+        info = render_pour(task, query, out, seed=seed, fps=fps, width=width, height=height)
         return {"frames": info["frames"], "pour_duration_s": info["duration_s"], "scale_reads_l": info["glass_l"]}
+
+    def render_compare(self, task, db_before, db_after, query, out, seed: int = 0, fps: float = 10.0,
+                       width: int = 1280, height: int = 480):
+        """The generalized pour before and after practice, side by side; summary: litres in the glass of each."""
+        from kinpractice.experiments.before_after import render_before_after
+
+        info = render_before_after(task, db_before, db_after, query, out, seed=seed, fps=fps, width=width,
+                                   height=height)
+        return {"frames": info["frames"], "before_practice_l": info["before"]["glass_l"],
+                "after_practice_l": info["after"]["glass_l"], "target_l": TARGET_L}
 
 
 #: The name the experiments knew this class by.

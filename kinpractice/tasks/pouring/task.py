@@ -141,10 +141,13 @@ class PouringScene:
         0.26 ms of CPU to create instead of 0.02 ms and the scene 55 ms to
         build instead of 40 ms (measured); camera images of such a scene are
         black. The physics does not depend on it (same bits, tested).
+    gui : bool or None
+        Build the scene in the pybullet GUI (``World(gui=...)``; None: the
+        process default, :func:`kinpractice.sim.world.set_default_gui`).
     """
 
     def __init__(self, config: PouringConfig, glass_xy_m, volume_l: float, seed: int = 0,
-                 renderable: bool = True):
+                 renderable: bool = True, gui: bool | None = None):
         from kinpractice.sim import Arm, PhysicsSettings, World
         from kinpractice.sim.ft_sensor import WristFTSensor
         from kinpractice.primitives.quaternion import quaternion_from_matrix
@@ -158,8 +161,10 @@ class PouringScene:
         self.volume_l = float(volume_l)
         self.bottle_shape = BottleShape()
         self.glass_shape = GlassShape()
-        self.world = World(settings=PhysicsSettings(timestep_s=config.timestep_s,
+        self.world = World(gui=gui, settings=PhysicsSettings(timestep_s=config.timestep_s,
                                                     solver_iterations=config.solver_iterations), ground=False)
+        # A scene shown in the GUI is always drawn, liquid included.
+        renderable = renderable or self.world.gui
         try:
             cid = self.world.client_id
             if not renderable:
@@ -408,10 +413,14 @@ class PouringTask:
         and at the end of the movement, so it is detected at most 50 ms
         after it happens (see :class:`_RolloutMonitor`).
         """
+        import pybullet
+
         q = self.check_query(query)
         try:
             return self._execute(movement, q, seed)
-        except Exception as exc:  # any pybullet or numeric breakage is a failed rollout, not a crash
+        # What a wild movement can make the simulation or the numerics raise is a failed rollout;
+        # anything else (TypeError, AttributeError...) is a bug and propagates.
+        except (pybullet.error, ValueError, FloatingPointError, np.linalg.LinAlgError) as exc:
             return Outcome(0.0, {}, {}, f"rollout broke: {type(exc).__name__}: {exc}")
 
     def _execute(self, movement, q: np.ndarray, seed: int) -> Outcome:

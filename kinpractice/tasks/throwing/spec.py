@@ -268,13 +268,13 @@ class ThrowingSpec(TaskSpec):
         return StructuredSearchConfig(**{"threshold": threshold, "max_executions": 40, "query_noise": 0.1,
                                          "goal_noise": 0.02, "duration_noise": 0.01, **overrides})
 
-    def render(self, task, query, out, seed: int = 0, fps: float = 20.0):
+    def render(self, task, query, out, seed: int = 0, fps: float = 20.0, width: int = 640, height: int = 480):
         """The teacher's unaimed Cartesian-DMP flick thrown at ``query``, as a GIF; summary: frames, landing."""
         from kinpractice.tasks.throwing.render import render_throw
 
         throwing = getattr(task, "throwing", task)
         demo = throwing.demonstrate(seed=seed)
-        info = render_throw(throwing, demo.dmp, query, out, seed=seed, fps=fps)
+        info = render_throw(throwing, demo.dmp, query, out, seed=seed, fps=fps, width=width, height=height)
         summary = {"frames": int(info["frames"])}
         if info.get("landed"):
             summary.update(landing_x_m=float(info["landing_x"]), landing_y_m=float(info["landing_y"]))
