@@ -7,6 +7,7 @@ import json
 from pathlib import Path
 
 from kinpractice.commands._tasks import add_backend_options, add_task_argument, check_workers, spec_of
+from kinpractice.commands.practice import add_sensor_option
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -26,6 +27,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--seed", type=int, default=0, help="seed of the rollouts (default 0)")
     add_backend_options(parser)
     parser.add_argument("--json", action="store_true", help="print the result as JSON")
+    add_sensor_option(parser)
     parser.set_defaults(func=run)
 
 
@@ -35,7 +37,10 @@ def run(args: argparse.Namespace) -> int:
     from kinpractice.knowledge import KnowledgeBase
     from kinpractice.learn import fit_generalizer, make_backend
 
+    from kinpractice.commands.practice import apply_sensor_option
+
     experiment = spec_of(args)
+    apply_sensor_option(experiment, args)
     check_workers(args)
     task = experiment.make_task()
     queries = None
@@ -45,7 +50,9 @@ def run(args: argparse.Namespace) -> int:
         generalizer = fit_generalizer(make_generalizer(args.method), kb, task.name)
         n_examples = int(generalizer.queries_.shape[0])
         if queries is None:
-            queries = experiment.test_queries(task, kb.queries(task.name, "demonstration"), quick=args.quick)
+            # Away from every movement the generalizer was fitted to (demonstrated and practised).
+            queries = experiment.test_queries(task, kb.queries(task.name, "demonstration"), quick=args.quick,
+                                              avoid=kb.queries(task.name))
     with stdout_to_stderr(), make_backend(args.backend, args.workers) as backend:
         result = evaluate_generalization(task, generalizer, queries, metrics=experiment.metrics, seed=args.seed,
                                          backend=backend)

@@ -12,6 +12,7 @@ from pathlib import Path
 
 from kinpractice.commands._output import FILE_RULE, check_seed, output_file
 from kinpractice.commands._tasks import add_backend_options, add_task_argument, check_workers, spec_of
+from kinpractice.commands.practice import add_sensor_option, apply_sensor_option
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -28,6 +29,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of the first demonstration (default 0)")
     add_backend_options(p, default="serial")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_sensor_option(p)
     p.set_defaults(func=run)
 
 
@@ -41,6 +43,7 @@ def run(args: argparse.Namespace) -> int:
     from kinpractice.tasks.base import load_queries_file
 
     spec = spec_of(args)
+    apply_sensor_option(spec, args)
     check_workers(args)
     check_seed(args.seed)
     task = spec.make_task()

@@ -14,6 +14,7 @@ from pathlib import Path
 
 from kinpractice.commands._output import FILE_RULE, check_seed, output_file
 from kinpractice.commands._tasks import add_task_argument, parse_query, spec_of
+from kinpractice.commands.practice import add_sensor_option, apply_sensor_option
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -34,6 +35,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--compare", nargs="+", metavar="DB", default=None,
                    help="render the generalized movement before and after practice side by side (.gif or .png): "
                    "one database grown by practice (before = its demonstrations only), or DB_BEFORE DB_AFTER")
+    add_sensor_option(p)
     p.set_defaults(func=run)
 
 
@@ -43,6 +45,7 @@ def run(args: argparse.Namespace) -> int:
     from kinpractice.experiments.console import stdout_to_stderr
 
     spec = spec_of(args)
+    apply_sensor_option(spec, args)
     check_seed(args.seed)
     if args.compare is not None and not spec.can_render_compare:
         raise ValueError(f"the task {args.task!r} has no before/after picture (--compare)")

@@ -23,7 +23,7 @@ import json
 from pathlib import Path
 
 from kinpractice.commands._output import DIRECTORY_RULE
-from kinpractice.commands.practice import add_search_options, search_config
+from kinpractice.commands.practice import add_search_options, apply_sensor_option, search_config
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -147,6 +147,7 @@ def run_structured(args: argparse.Namespace, task_name: str) -> int:
     from kinpractice.tasks.registry import get_spec
 
     spec = get_spec(task_name)
+    apply_sensor_option(spec, args)
     cfg = search_config(spec, args)
     check_workers(args)
     if args.demos is not None and not args.demos.is_file():

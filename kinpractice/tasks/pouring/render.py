@@ -42,7 +42,7 @@ def render_execution(task, dmp, query, seed: int = 0, fps: float = 10.0, width: 
     scale reading (litres) and the movement's duration (seconds). This is a
     picture: the reward is :meth:`PouringTask.execute`'s business.
     """
-    from kinpractice.tasks.pouring.task import PouringScene
+    from kinpractice.tasks.pouring.rig import PouringScene
 
     q = task.check_query(query)
     home = task.home_joint_angles()
@@ -78,12 +78,12 @@ def render_pour(task, query, out, seed: int = 0, fps: float = 10.0, width: int =
     ``duration_s`` (the teacher's pour, seconds).
     """
     from kinpractice.sim.camera import Camera
-    from kinpractice.tasks.pouring.task import PouringScene
+    from kinpractice.tasks.pouring.rig import PouringScene
     from kinpractice.tasks.pouring.teacher import guide_pour
 
     q = task.check_query(query)
     frames = []
-    with PouringScene(task.config, q[:2], q[2], seed) as scene:
+    with PouringScene(task.config, q[:2], q[2], seed, sensors=task.sensor_model) as scene:
         scene.settle_and_tare()
         camera = pour_camera(scene, q[:2], width, height)
         every = max(1, int(round(1.0 / (fps * scene.world.timestep_s))))
@@ -96,7 +96,7 @@ def render_pour(task, query, out, seed: int = 0, fps: float = 10.0, width: int =
 
         frames.append(camera.frame())
         scene.world.add_post_step(grab)
-        recording = guide_pour(scene, q[2], q[:2], task.config.script, seed)
+        recording = guide_pour(scene, q[2], scene.glass_xy_m, task.config.script, seed)
         scene.settle_liquid()
         scene.world.remove_post_step(grab)
         frames.append(camera.frame())
