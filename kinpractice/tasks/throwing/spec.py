@@ -8,7 +8,7 @@ query, as that paper does for pouring and says applies to throwing; here the
 query is the basket position (distance metres, angle radians):
 
 - demonstrations: at the 4 corners of a box of basket positions around where
-  the teacher's flick lands. The teacher flicks as scripted
+  the teacher's flick lands (:data:`DEMONSTRATION_BOX`). The teacher flicks as scripted
   (:mod:`kinpractice.tasks.throwing.teacher`), and aims: the recorded joint
   path is turned about the shoulder's vertical axis (``arm_left_1_joint``,
   ``delta`` radians added to joint 1) and the elbow's swing is scaled
@@ -40,10 +40,12 @@ __all__ = ["ThrowingSpec", "JointSpaceThrowing", "AIM_TOLERANCE_M", "DEMONSTRATI
 #: basket's inner radius; throws 0.01 rad apart scatter by about 1 cm).
 AIM_TOLERANCE_M = 0.05
 #: Basket positions of the demonstrations: corners of this box, (distance m, angle rad) low and high.
-#: Around where the unaimed flick lands (about 0.43 m, 0.63 rad), on the side where turning the
-#: shoulder outwards turns the landing smoothly (turned inwards by 0.1 rad, the throw lands at
-#: 0.39 rad, by 0.2 rad at 0.45 rad: not monotonic) and the elbow's swing reaches the distance.
-DEMONSTRATION_BOX = ((0.35, 0.65), (0.55, 0.85))
+#: Around where the unaimed flick lands (about 0.61 m, -0.06 rad, seed 0), where turning the shoulder
+#: turns the landing about one to one and a little more elbow swing throws farther (0.1 more: 0.96 m).
+DEMONSTRATION_BOX = ((0.5, -0.05), (0.75, 0.25))
+#: The teacher's first guess: landing angle per radian of shoulder turn, landing distance (metres) per
+#: unit of added elbow swing, both measured on the unaimed flick (seed 0).
+AIM_GAIN = (1.0, 3.5)
 #: Basis functions per joint of the demonstrations' DMPs.
 N_BASIS = 25
 #: A joint DMP is rolled out for this many tau: until its phase has decayed to exp(-3) and the arm
@@ -202,10 +204,9 @@ class ThrowingSpec(TaskSpec):
         land = self._landing(best["out"])
         if land is None:
             raise ValueError(f"the teacher's flick fails on replay ({best['out'].failure}); nothing to aim")
-        # First guess from the flick's landing: its angle turns by about 0.8 of the shoulder's turn,
-        # its distance grows by about 1.4 m per unit of added elbow swing (seed 0, around 0.45 m).
-        x0 = np.array([(float(query[1]) - float(np.arctan2(land[1], land[0]))) / 0.8,
-                       (float(query[0]) - float(np.hypot(*land))) / 1.4])
+        # First guess from the flick's landing and the gains of AIM_GAIN.
+        x0 = np.array([(float(query[1]) - float(np.arctan2(land[1], land[0]))) / AIM_GAIN[0],
+                       (float(query[0]) - float(np.hypot(*land))) / AIM_GAIN[1]])
         simplex = np.array([x0, x0 + [0.05, 0.0], x0 + [0.0, 0.05]])
         if best["miss"] > AIM_TOLERANCE_M / 2:
             minimize(miss, x0, method="Nelder-Mead",
