@@ -2,14 +2,17 @@
 
 :func:`pour_camera` frames the part of the scene where the pour happens (the
 lip at home and above the glass, the glass on its scale) from the side the
-liquid flies across. :func:`render_execution` executes a joint-space DMP in a
-renderable scene and keeps its frames (the before/after-practice picture of
+liquid flies across. :func:`render_pour` writes a GIF of the teacher's pour;
+:func:`render_execution` executes a joint-space DMP in a renderable scene and
+keeps its frames (the before/after-practice picture of
 :mod:`kinpractice.experiments.before_after` is made of two of them).
 """
 
 from __future__ import annotations
 
 from kinpractice.sim.camera import DEFAULT_HEIGHT, DEFAULT_WIDTH
+
+__all__ = ["pour_camera", "render_pour", "render_execution"]
 
 
 def pour_camera(scene, glass_xy_m, width: int = DEFAULT_WIDTH, height: int = DEFAULT_HEIGHT):
@@ -65,3 +68,38 @@ def render_execution(task, dmp, query, seed: int = 0, fps: float = 10.0, width: 
         frames.append(camera.frame())
         glass_l = scene.scale_l()
     return frames, {"glass_l": float(glass_l), "duration_s": float(traj.t[-1] - traj.t[0])}
+
+
+def render_pour(task, query, out, seed: int = 0, fps: float = 10.0, width: int = DEFAULT_WIDTH,
+                height: int = DEFAULT_HEIGHT) -> dict:
+    """Animated GIF of the teacher's pour at ``query`` (TinyRenderer, camera on the lip and the glass).
+
+    Returns ``frames``, ``glass_l`` (the scale's reading, litres) and
+    ``duration_s`` (the teacher's pour, seconds).
+    """
+    from kinpractice.sim.camera import Camera
+    from kinpractice.tasks.pouring.rig import PouringScene
+    from kinpractice.tasks.pouring.teacher import guide_pour
+
+    q = task.check_query(query)
+    frames = []
+    with PouringScene(task.config, q[:2], q[2], seed, sensors=task.sensor_model) as scene:
+        scene.settle_and_tare()
+        camera = pour_camera(scene, scene.glass_xy_m, width, height)
+        every = max(1, int(round(1.0 / (fps * scene.world.timestep_s))))
+        count = {"n": 0}
+
+        def grab() -> None:
+            count["n"] += 1
+            if count["n"] % every == 0:
+                frames.append(camera.frame())
+
+        frames.append(camera.frame())
+        scene.world.add_post_step(grab)
+        recording = guide_pour(scene, q[2], scene.glass_xy_m, task.config.script, seed)
+        scene.settle_liquid()
+        scene.world.remove_post_step(grab)
+        frames.append(camera.frame())
+        glass_l = scene.scale_l()
+    Camera.save_gif(frames, out, fps=fps)
+    return {"frames": len(frames), "glass_l": glass_l, "duration_s": recording.duration_s}

@@ -41,7 +41,6 @@ from typing import Any
 import numpy as np
 
 from kinpractice.tasks.base import Outcome, QuerySpace
-from kinpractice.tasks.base import load_queries_file as _load_queries
 from kinpractice.tasks.pouring.config import N_BASIS, TARGET_L, PouringConfig
 from kinpractice.tasks.pouring.monitor import GRASP_CHECK_S, RolloutMonitor
 from kinpractice.tasks.pouring.reward import reward_eq7
@@ -205,216 +204,6 @@ class PouringTask:
         return Outcome(reward_eq7(glass_l, spill_l), measurements, trajectory, None)
 
 
-# ---------------------------------------------------------------------- knowledge
-def fit_demonstration(recording, n_basis: int = N_BASIS):
-    """Joint-space DMP (seed A eqs. 2-5, N = 20 basis functions) fitted to a recording's y, yd, ydd."""
-    from kinpractice.primitives import DMP
-
-    return DMP.fit(recording.t, recording.y, n_basis=n_basis, yd=recording.yd, ydd=recording.ydd)
-
-
-def movement_record(task: PouringTask, query, dmp, recording=None, outcome: Outcome | None = None,
-                    seed: int | None = None, source: str = "demonstration"):
-    """A knowledge-database :class:`~kinpractice.knowledge.Movement` for a pouring DMP.
-
-    ``parameters`` = ``dmp.to_vector()``; ``layout`` says how to read it back
-    (``DMP.from_vector(parameters, y0, n_basis)``); ``trajectory`` is the
-    recording (t, y, yd, ydd, tool pose) when given, else the executed one;
-    ``reward`` and ``measurements`` come from the replay ``outcome``.
-    """
-    from kinpractice.knowledge import Movement, dmp_layout
-
-    layout = {**dmp_layout(dmp), "joint_names": list(recording.joint_names) if recording is not None else []}
-    if recording is not None:
-        trajectory = {"t": recording.t, "y": recording.y, "yd": recording.yd, "ydd": recording.ydd,
-                      "tool_pos": recording.tool_pos, "tool_quat": recording.tool_quat}
-    elif outcome is not None:
-        trajectory = {k: np.asarray(v) for k, v in outcome.trajectory.items()}
-    else:
-        trajectory = {}
-    extra = {}
-    if recording is not None:
-        extra["teacher"] = {k: (v if isinstance(v, (str, int)) else float(v)) for k, v in recording.info.items()}
-    if outcome is not None and outcome.failure:
-        extra["failure"] = outcome.failure
-    return Movement(
-        task=task.name,
-        query=np.asarray(query, dtype=float),
-        parameters=dmp.to_vector(),
-        layout=layout,
-        trajectory=trajectory,
-        source=source,
-        reward=None if outcome is None else float(outcome.reward),
-        measurements={} if outcome is None else dict(outcome.measurements),
-        seed=seed,
-        extra=extra,
-    )
-
-
-# ---------------------------------------------------------------------- command line
-def load_queries_file(path, task: PouringTask) -> np.ndarray:
-    """Queries from a JSON file holding a list of [x, y, v] (metres, metres, litres); every one validated."""
-    return _load_queries(path, task.query_space, check=task.check_query)
-
-
-def parse_query(text: str, task: PouringTask) -> np.ndarray:
-    """``"X,Y,V"`` (metres, metres, litres) -> validated query."""
-    parts = str(text).split(",")
-    try:
-        values = [float(v) for v in parts]
-    except ValueError:
-        values = []
-    if len(values) != 3:
-        raise ValueError(f"--query must be X,Y,V (three numbers: metres, metres, litres), got {text!r}")
-    return task.check_query(values)
-
-
-def _check_output_path(path, suffix: str | None = None):
-    from pathlib import Path
-
-    path = Path(path)
-    if suffix is not None and path.suffix.lower() != suffix:
-        raise ValueError(f"--out must name a {suffix} file, got {str(path)!r}")
-    if path.is_dir():
-        raise IsADirectoryError(f"--out {path} is a directory")
-    if not path.parent.exists():
-        raise FileNotFoundError(f"the directory of --out {path} does not exist")
-    return path
-
-
-def record_demonstrations(task: PouringTask, queries, kb, seed: int = 0, progress: bool = True, log=print):
-    """Demonstrate at every query, fit the DMP (N = 20), replay it open loop, add the Movement to ``kb``.
-
-    Returns a list of (movement id, query, Outcome of the replay).
-    """
-    from kinpractice.progress import Progress
-
-    results = []
-    queries = list(queries)
-    bar = Progress(len(queries), desc="pouring demonstrations", unit="demo", enabled=progress)
-    for k, q in enumerate(queries):
-        recording = task.demonstrate(q, seed=seed + k)
-        dmp = fit_demonstration(recording)
-        outcome = task.execute(dmp, q, seed=seed + k)
-        movement_id = kb.add(movement_record(task, q, dmp, recording, outcome, seed=seed + k))
-        m = outcome.measurements
-        line = (f"demo {movement_id}: q=[{q[0]:.3f}, {q[1]:.3f}, {q[2]:.2f}] R={outcome.reward:.3f}"
-                + (f" glass={m['glass_l']:.3f} l (true {m['glass_l_true']:.3f}) poured={m['poured_l']:.3f} l "
-                   f"(true {m['poured_l_true']:.3f}) spill={m['spill_l']:.3f} l (true {m['spill_l_true']:.3f})"
-                   if m else "") + (f" FAILED: {outcome.failure}" if outcome.failed else ""))
-        if log is not None:
-            (bar.write if progress else log)(line)
-        results.append((movement_id, q, outcome))
-        bar.update(1)
-    bar.close()
-    return results
-
-
-def _run_record(args) -> int:
-    from kinpractice.knowledge import KnowledgeBase
-
-    task = PouringTask(sensors="ideal" if args.ideal else "noisy")
-    queries = task.corner_queries() if args.queries is None else load_queries_file(args.queries, task)
-    out = _check_output_path(args.out)
-    with KnowledgeBase(out, create=True) as kb:
-        results = record_demonstrations(task, queries, kb, seed=args.seed, progress=not args.no_progress)
-    rewards = [o.reward for _, _, o in results]
-    print(f"recorded {len(results)} pouring demonstrations in {out}; replay R min {min(rewards):.3f}, "
-          f"mean {np.mean(rewards):.3f}")
-    return 0
-
-
-def register_record(subparsers) -> str:
-    """Add ``record pouring`` (the extension point of :mod:`kinpractice.commands.record`); returns the task name."""
-    p = subparsers.add_parser(
-        "pouring", help="record pouring demonstrations (default: seed A's eight) into a knowledge database",
-        description="The scripted teacher pours 0.2 l at every query by kinesthetic guiding; each demonstration "
-                    "is fitted as a DMP (20 basis functions), replayed open loop and stored with its reward.",
-    )
-    p.add_argument("--out", required=True, help="knowledge database file (SQLite), created if missing")
-    p.add_argument("--queries", default=None,
-                   help="JSON file with a list of [x, y, v] (m, m, l); default: the four corners x {0.3, 1.0} l")
-    p.add_argument("--seed", type=int, default=0, help="seed of the first demonstration (default 0)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.add_argument("--ideal", action="store_true", help="ideal sensors and identical trials (default: noisy)")
-    p.set_defaults(func=_run_record)
-    return "pouring"
-
-
-def render_pour(task: PouringTask, query, out, seed: int = 0, fps: float = 10.0, width: int = 640,
-                height: int = 480) -> dict:
-    """Animated GIF of the teacher's pour at ``query`` (TinyRenderer, camera on the lip and the glass)."""
-    from kinpractice.sim.camera import Camera
-    from kinpractice.tasks.pouring.render import pour_camera
-    from kinpractice.tasks.pouring.teacher import guide_pour
-
-    q = task.check_query(query)
-    frames = []
-    with PouringScene(task.config, q[:2], q[2], seed, sensors=task.sensor_model) as scene:
-        scene.settle_and_tare()
-        camera = pour_camera(scene, scene.glass_xy_m, width, height)
-        every = max(1, int(round(1.0 / (fps * scene.world.timestep_s))))
-        count = {"n": 0}
-
-        def grab() -> None:
-            count["n"] += 1
-            if count["n"] % every == 0:
-                frames.append(camera.frame())
-
-        frames.append(camera.frame())
-        scene.world.add_post_step(grab)
-        recording = guide_pour(scene, q[2], scene.glass_xy_m, task.config.script, seed)
-        scene.settle_liquid()
-        scene.world.remove_post_step(grab)
-        frames.append(camera.frame())
-        glass_l = scene.scale_l()
-    Camera.save_gif(frames, out, fps=fps)
-    return {"frames": len(frames), "glass_l": glass_l, "duration_s": recording.duration_s}
-
-
-def _run_render(args) -> int:
-    task = PouringTask(sensors="ideal" if args.ideal else "noisy")
-    query = parse_query(args.query, task)
-    if not (0 < args.fps <= 50):
-        raise ValueError(f"--fps must be in (0, 50], got {args.fps}")
-    if not (16 <= args.width <= 4096 and 16 <= args.height <= 4096):
-        raise ValueError(f"--width and --height must be 16..4096 pixels, got {args.width}x{args.height}")
-    if args.compare:
-        from kinpractice.experiments.before_after import render_before_after
-
-        if len(args.compare) > 2:
-            raise ValueError(f"--compare takes one or two databases, got {len(args.compare)}")
-        out = _check_output_path(args.out)
-        dbs = list(args.compare) + [None] * (2 - len(args.compare))
-        info = render_before_after(task, dbs[0], dbs[1], query, out, seed=args.seed, fps=args.fps,
-                                   width=2 * args.width, height=args.height)
-        print(f"wrote {out}: before practice {info['before']['glass_l']:.3f} l, after practice "
-              f"{info['after']['glass_l']:.3f} l in the glass (target {TARGET_L} l)")
-        return 0
-    out = _check_output_path(args.out, ".gif")
-    info = render_pour(task, query, out, seed=args.seed, fps=args.fps, width=args.width, height=args.height)
-    print(f"wrote {out}: {info['frames']} frames of a {info['duration_s']:.1f} s pour; "
-          f"the scale reads {info['glass_l']:.3f} l")
-    return 0
-
-
-def register_render(subparsers) -> str:
-    """Add ``render pouring`` (the extension point of :mod:`kinpractice.commands.render`); returns the task name."""
-    p = subparsers.add_parser("pouring", help="animated GIF of the teacher's pour at a query point")
-    p.add_argument("--query", required=True, help="X,Y,V: glass position (m, m) and litres in the bottle")
-    p.add_argument("--out", required=True, help="output .gif file")
-    p.add_argument("--seed", type=int, default=0, help="seed of the teacher (default 0)")
-    p.add_argument("--fps", type=float, default=10.0, help="frames per second of the GIF (default 10)")
-    p.add_argument("--width", type=int, default=640, help="image width in pixels (default 640; per pour with --compare)")
-    p.add_argument("--height", type=int, default=480, help="image height in pixels (default 480)")
-    p.add_argument("--compare", nargs="+", metavar="DB", default=None,
-                   help="render the generalized pour before and after practice side by side (.gif or .png): one "
-                        "database grown by practice (before = its demonstrations only), or DB_BEFORE DB_AFTER")
-    p.add_argument("--ideal", action="store_true", help="ideal sensors and identical trials (default: noisy)")
-    p.set_defaults(func=_run_render)
-    return "pouring"
-
-
 __all__ = [
     "N_BASIS",
     "TARGET_L",
@@ -424,13 +213,18 @@ __all__ = [
     "GRASP_CHECK_S",
     "RolloutMonitor",
     "SensorModel",
-    "fit_demonstration",
-    "load_queries_file",
-    "movement_record",
-    "parse_query",
-    "record_demonstrations",
-    "register_record",
-    "register_render",
-    "render_pour",
     "reward_eq7",
 ]
+
+
+def __getattr__(name: str):
+    # The movement records and the renderer live in their own modules; old imports keep working.
+    if name in ("fit_demonstration", "movement_record"):
+        from kinpractice.tasks.pouring import records
+
+        return getattr(records, name)
+    if name == "render_pour":
+        from kinpractice.tasks.pouring.render import render_pour
+
+        return render_pour
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
