@@ -123,7 +123,7 @@ def test_teach_pouring_in_the_gui_by_mouse(xvfb, tmp_path):
         for k in range(1, 13):
             xdo("mousemove", "--window", window, int(u + drag_px[0] * k / 12), int(v + drag_px[1] * k / 12))
             time.sleep(0.05)
-        lines.wait_for("recording 0.5 s", 240)
+        lines.wait_for("recording 0.", 240)  # the first half-second line: 0.5 s (or 0.6 s at a poll boundary)
         xdo("mouseup", "1")
         xdo("key", "r")
         lines.wait_for("S saves", 240)

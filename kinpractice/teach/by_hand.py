@@ -455,7 +455,9 @@ def _session(holder, make_scene, hand, recorder, result, poll_every_s, max_sessi
             if state == "recording" and steps % (4 * poll_every) == 0:
                 text = f"recording {t_rec:.1f} s... R stops it"
                 # Every half second of the take goes to the log and the terminal too.
-                if int(t_rec / 0.5 + 1e-9) > int((t_rec - 4 * poll_every * dt) / 0.5 + 1e-9):
+                half = int(round(0.5 / dt))
+                k = recorder.n_raw - 1
+                if k // half > max(k - 4 * poll_every, 0) // half:
                     say("status", text)
                 else:
                     overlay.show("status", text)
