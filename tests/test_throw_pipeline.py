@@ -1,4 +1,4 @@
-"""Seed B pipeline on the numpy stand-in task: collection (resumable), study, learning, CLI errors.
+"""The autoencoder paper's pipeline on the numpy throwing stand-in: collection (resumable), study, learning, CLI errors.
 
 Everything runs on :class:`SyntheticThrowingTask` with tiny sizes (no pybullet).
 """
@@ -12,10 +12,12 @@ import numpy as np
 import pytest
 
 from kinpractice.cli import main
-from kinpractice.experiments import throwing as T
-from kinpractice.experiments.throwing_learning import LearningConfig, run_case, summarize_case, draw_test_targets
-from kinpractice.experiments.throwing_synthetic import SyntheticThrowingTask
+from kinpractice.experiments import latent_collect as C
+from kinpractice.experiments.latent_learn import LearningConfig, draw_test_targets, run_case, summarize_case
 from kinpractice.knowledge import KnowledgeBase
+from kinpractice.latent.setup import ExplorationConfig, StartMovement
+from kinpractice.tasks.throwing import latent as TL
+from kinpractice.tasks.throwing.synthetic import SyntheticThrowingTask
 
 TINY_TRAINING = {"max_epochs": 10, "patience": 5, "val_fraction": 0.2, "batch_size": 16, "lr": 1e-3}
 
@@ -48,10 +50,11 @@ def test_synthetic_task_lands_on_ballistic_parabola():
 
 
 def test_collect_is_resumable_and_equals_uninterrupted(tmp_path):
-    task = SyntheticThrowingTask()
-    cfg = T.CollectConfig(iterations_per_target=4, batch_targets=3)
+    setup = TL.synthetic_latent_setup()
+    task = setup.task
+    cfg = C.CollectConfig(iterations_per_target=4, batch_targets=3)
     with KnowledgeBase(tmp_path / "full.db", create=True) as kb:
-        res = T.collect_rollouts(task, kb, 17, cfg)
+        res = C.collect_rollouts(setup, kb, 17, cfg)
     assert res["done"] == 17 and res["added"] == 17
     # 17 rollouts of blocks of 3 targets x 4 iterations: targets 0-2 complete, then 3-5 partly.
     assert res["targets"] == 6
@@ -66,12 +69,12 @@ def test_collect_is_resumable_and_equals_uninterrupted(tmp_path):
 
     with KnowledgeBase(tmp_path / "resumed.db", create=True) as kb:
         with pytest.raises(Stop):
-            T.collect_rollouts(task, kb, 17, cfg, progress=stop_after_7)
-        assert kb.get_state(T.COLLECT_STATE)["done"] == 7
+            C.collect_rollouts(setup, kb, 17, cfg, progress=stop_after_7)
+        assert kb.get_state(C.COLLECT_STATE)["done"] == 7
     with KnowledgeBase(tmp_path / "resumed.db") as kb:
-        T.collect_rollouts(task, kb, 10, cfg)
+        C.collect_rollouts(setup, kb, 10, cfg)
     with KnowledgeBase(tmp_path / "resumed.db") as kb:
-        res2 = T.collect_rollouts(task, kb, 17, cfg)
+        res2 = C.collect_rollouts(setup, kb, 17, cfg)
     assert res2["added"] == 7
     full, resumed = _snapshot(tmp_path / "full.db"), _snapshot(tmp_path / "resumed.db")
     assert len(full) == len(resumed) == 18  # 17 rollouts + the demonstration
@@ -79,21 +82,24 @@ def test_collect_is_resumable_and_equals_uninterrupted(tmp_path):
 
     with KnowledgeBase(tmp_path / "full.db") as kb:
         with pytest.raises(ValueError, match="other settings"):
-            T.collect_rollouts(task, kb, 20, T.CollectConfig(iterations_per_target=5, batch_targets=3))
-        thetas, queries, tau = T.collected_throws(kb, task.name)
-    assert thetas.shape == (17, 164) and queries.shape == (17, 2) and tau == pytest.approx(task.demo_tau_s)
+            C.collect_rollouts(setup, kb, 20, C.CollectConfig(iterations_per_target=5, batch_targets=3))
+        thetas, queries, layout = C.collected_vectors(kb, task.name)
+    assert thetas.shape == (17, 164) and queries.shape == (17, 2)
+    assert layout["tau"] == pytest.approx(task.demo_tau_s)
 
 
 def test_collect_learns_towards_targets(tmp_path):
     # PoWER with the exact reward over 12 throws per target: the best throw of every target is
     # closer than the start throw. Error of the start throw at these targets is >= 0.1 m; PoWER
     # must cut it, else the database holds only noise around the demonstration.
-    task = SyntheticThrowingTask()
-    cfg = T.CollectConfig(iterations_per_target=12, batch_targets=4,
-                          exploration=T.ExplorationConfig(sigma_weights=0.1),
-                          distance_m=(0.5, 1.0), angle_rad=(0.6, 1.0))
+    setup = TL.synthetic_latent_setup()
+    task = setup.task
+    cfg = C.CollectConfig(iterations_per_target=12, batch_targets=4,
+                          exploration=ExplorationConfig(sigma={"weights": 0.1, "goal_position": 0.01,
+                                                               "goal_orientation": 0.02}),
+                          target_low=(0.5, 0.6), target_high=(1.0, 1.0))
     with KnowledgeBase(tmp_path / "c.db", create=True) as kb:
-        T.collect_rollouts(task, kb, 48, cfg)
+        C.collect_rollouts(setup, kb, 48, cfg)
         ms = [m for m in kb.movements(task.name, "rollout", with_trajectory=False)]
     by_target = {}
     for m in ms:
@@ -104,31 +110,33 @@ def test_collect_learns_towards_targets(tmp_path):
 
 
 def test_learning_case_records_first_hit(tmp_path):
-    task = SyntheticThrowingTask()
-    theta0 = task.demonstrate().dmp.to_vector()
-    cfg = LearningConfig(n_runs=3, n_iterations=6, distance_m=(0.5, 1.0), angle_rad=(0.6, 1.0),
-                         min_start_error_m=0.2)
-    targets = draw_test_targets(task, cfg, avoid_queries=np.array([[0.75, 0.8]]), start_landing_xy=np.array([0.52, 0.54]))
+    setup = TL.synthetic_latent_setup()
+    cfg = LearningConfig(n_runs=3, n_iterations=6, target_low=(0.5, 0.6), target_high=(1.0, 1.0),
+                         min_start_error=0.2).resolved(setup)
+    start = StartMovement(np.zeros(164), {}, np.array([0.52, 0.54]))
+    targets = draw_test_targets(setup, cfg, avoid_queries=np.array([[0.75, 0.8]]), start=start)
     xy = np.stack([targets[:, 0] * np.cos(targets[:, 1]), targets[:, 0] * np.sin(targets[:, 1])], axis=1)
     assert np.all(np.linalg.norm(xy - [0.52, 0.54], axis=1) >= 0.2)
-    case = run_case(task, "cdmp", "signed", theta0, task.demo_tau_s, targets, cfg)
-    s = summarize_case(case)
-    assert len(case["errors_m"]) == 3 and len(case["errors_m"][0]) == 6
-    for hits, first in zip(case["hits"], case["first_hit"]):
-        assert first == (hits.index(True) + 1 if True in hits else None)
-    assert s["runs"] == 3 and s["n_iterations"] == 6
-    # Same seed -> same record (determinism through the explicit seeds only).
-    again = run_case(task, "cdmp", "signed", theta0, task.demo_tau_s, targets, cfg)
-    assert again["errors_m"] == case["errors_m"]
+    with KnowledgeBase(tmp_path / "k.db", create=True) as kb:
+        case = run_case(setup, "cdmp", "signed", kb, targets, cfg)
+        s = summarize_case(case)
+        assert len(case["errors"]) == 3 and len(case["errors"][0]) == 6
+        for hits, first in zip(case["hits"], case["first_hit"]):
+            assert first == (hits.index(True) + 1 if True in hits else None)
+        assert s["runs"] == 3 and s["n_iterations"] == 6
+        # Same seed -> same record (determinism through the explicit seeds only).
+        again = run_case(setup, "cdmp", "signed", kb, targets, cfg)
+    assert again["errors"] == case["errors"]
 
 
 def test_reproduce_pipeline_tiny_writes_summary_and_figures(tmp_path):
-    from kinpractice.experiments.throwing_pipeline import ReproduceSizes, reproduce_throwing
+    from kinpractice.experiments.latent_reproduction import ReproduceSizes, reproduce_latent
 
     sizes = ReproduceSizes(database_sizes=(10, 20), latent_sizes=(2, 3), n_test=8, training=TINY_TRAINING,
                            model_latent_dim=2, model_training_throws=20, n_runs=2, n_iterations=3)
-    cfg = T.CollectConfig(iterations_per_target=4, batch_targets=2)
-    summary = reproduce_throwing(tmp_path / "rep", "synthetic", sizes, collect=cfg)
+    cfg = C.CollectConfig(iterations_per_target=4, batch_targets=2)
+    setup = TL.synthetic_latent_setup()
+    summary = reproduce_latent(setup, tmp_path / "rep", sizes, collect=cfg)
     out = tmp_path / "rep"
     on_disk = json.loads((out / "summary.json").read_text())
     assert on_disk["learning"] == summary["learning"]
@@ -136,7 +144,8 @@ def test_reproduce_pipeline_tiny_writes_summary_and_figures(tmp_path):
         for reward in ("exact", "unsigned", "signed"):
             s = on_disk["learning"][space][reward]
             assert s["runs"] == 2 and s["n_iterations"] == 3
-            assert set(s) >= {"mean_throws_to_first_hit", "max_throws_to_first_hit", "final_error_m"}
+            assert set(s) >= {"mean_throws_to_first_hit", "max_throws_to_first_hit", "final_error"}
+            assert s["error_unit"] == "m"
     for rel in on_disk["figures"].values():
         assert (out / rel).stat().st_size > 1000
     per_target = on_disk["collection"]["per_target"]
@@ -152,7 +161,7 @@ def test_reproduce_pipeline_tiny_writes_summary_and_figures(tmp_path):
     assert all(b["position_mse_m2"] > 0 and b["orientation_mse_rad2"] > 0 for b in baseline)
     # Rerun: everything is read back, nothing recomputed; the case files are unchanged.
     before = {p.name: p.stat().st_mtime_ns for p in (out / "learning").iterdir()}
-    again = reproduce_throwing(out, "synthetic", sizes, collect=cfg)
+    again = reproduce_latent(setup, out, sizes, collect=cfg)
     assert again["learning"] == summary["learning"]
     assert {p.name: p.stat().st_mtime_ns for p in (out / "learning").iterdir()} == before
 
@@ -223,12 +232,12 @@ def test_cli_reproduce_throwing_refuses_a_file_as_out(tmp_path, capsys):
 
 
 def test_target_box_checks_and_centres_on_the_start_landing():
-    task = SyntheticThrowingTask()
+    setup = TL.synthetic_latent_setup()
     with pytest.raises(ValueError, match="leaves the task's query space"):
-        T.CollectConfig(distance_m=(0.1, 0.5)).validate(task)  # query space starts at 0.2 m
+        C.CollectConfig(target_low=(0.1, 0.3), target_high=(0.5, 1.0)).resolved(setup)  # query space starts at 0.2 m
     with pytest.raises(ValueError, match="low < high"):
-        T.CollectConfig(angle_rad=(1.0, 0.5)).validate(task)
-    lo, hi = T.target_box(task, None, None, landing_xy=np.array([0.6, 0.0]))
+        C.CollectConfig(target_low=(0.3, 1.0), target_high=(0.5, 0.5)).resolved(setup)
+    lo, hi = C.target_box(setup, None, None, start=StartMovement(np.zeros(164), {}, np.array([0.6, 0.0])))
     # Centre (0.6 m, 0 rad): distance 0.45..0.95 m, angle cut at the query space's 0.2 rad.
     assert lo == pytest.approx([0.45, 0.2]) and hi == pytest.approx([0.95, 0.35])
 
@@ -259,7 +268,7 @@ def test_cli_collect_study_learn_tiny(tmp_path, capsys):
 
 
 def test_signed_proposal_brackets_then_extrapolates():
-    from kinpractice.experiments.throwing_learning import signed_proposal
+    from kinpractice.tasks.throwing.latent import signed_proposal
     from kinpractice.tasks.throwing.rewards import SignedGrade, signed_error_estimate
 
     x = np.array([[0.0], [1.0], [2.0]])
@@ -277,21 +286,35 @@ def test_signed_proposal_brackets_then_extrapolates():
     assert signed_proposal(x[:2], [short3, short3]) is None
 
 
-def test_exploration_noise_columns_and_arm_modes_need_the_arm():
-    task = SyntheticThrowingTask()
+def test_exploration_noise_columns_and_modes_need_a_task_that_offers_them():
+    setup = TL.synthetic_latent_setup()
+    task = setup.task
     theta0 = task.demonstrate().dmp.to_vector()
-    generic = T.ExplorationConfig(sigma_weights=0.1)
-    M = T.exploration_noise(task, theta0, task.demo_tau_s, generic)
-    # Without arm modes M is exploration_matrix itself (same function, same floats).
-    np.testing.assert_array_equal(M, T.exploration_matrix(theta0, 0.1, 0.01, 0.02, 3.0))
-    with pytest.raises(ValueError, match="arm modes need"):
-        T.exploration_noise(task, theta0, task.demo_tau_s, T.ExplorationConfig(sigma_elbow_amplitude=0.05))
+    layout = TL.throw_layout(task.demo_tau_s)
+    M = setup.noise_matrix(theta0, layout, setup.exploration())
+    assert M.shape == (164, 164)
+    # The marginal standard deviations: 0.1 of each CDMP dimension's largest |weight| on its 25
+    # weights, 1 cm on the goal position, 0.02 rad / 2 on the goal quaternion, 0 on the start pose.
+    sd = np.sqrt(np.sum(M**2, axis=1))
+    w = np.abs(theta0[:150].reshape(6, 25)).max(axis=1)
+    w = np.maximum(w, 0.01 * w.max())
+    np.testing.assert_allclose(sd[:150], np.repeat(0.1 * w, 25), rtol=1e-9)
+    np.testing.assert_allclose(sd[150:157], 0.0, atol=0)
+    np.testing.assert_allclose(sd[157:160], 0.01, rtol=1e-12)
+    np.testing.assert_allclose(sd[160:164], 0.01, rtol=1e-12)
+    # Neighbouring weights are correlated (smoothness 3 basis functions: corr(k, k+1) = exp(-1/18)).
+    cov = M[:25] @ M[:25].T
+    assert cov[3, 4] / np.sqrt(cov[3, 3] * cov[4, 4]) == pytest.approx(np.exp(-1 / 18), abs=1e-6)
+    with pytest.raises(ValueError, match="offers no exploration modes"):
+        setup.noise_matrix(theta0, layout, setup.exploration(None).updated(modes={"elbow_amplitude": 0.05}))
     with pytest.raises(ValueError, match="decay"):
-        T.ExplorationConfig(decay=0.0).validate()
-    # Per-task defaults: the pybullet task explores its arm modes, the stand-in does not.
-    assert T.ExplorationConfig.for_task("throwing").uses_arm_modes
-    assert not T.ExplorationConfig.for_task("synthetic").uses_arm_modes
-    assert T.ExplorationConfig.for_task("synthetic", sigma_weights=None).sigma_weights == 0.1
+        ExplorationConfig(decay=0.0).validate()
+    with pytest.raises(ValueError, match="unknown exploration option"):
+        setup.exploration("arm_modes")
+    # Per-task defaults: the pybullet task explores its arm modes by default, the stand-in does not.
+    assert TL.throwing_latent_setup(task=object()).exploration().modes
+    assert not setup.exploration().modes
+    assert setup.exploration(sigma={"weights": None}).sigma["weights"] == 0.1
 
 
 def test_arm_modes_turn_and_lengthen_the_real_throw():
@@ -300,10 +323,11 @@ def test_arm_modes_turn_and_lengthen_the_real_throw():
     # modes) and +0.1 of elbow amplitude lengthens the throw by 0.16 m (measured); neither
     # breaks a limit. Bounds are half / double the measured effect, so the test checks
     # the sign and size of each mode, not the simulator's last digits.
-    task = T.make_task("throwing")
+    setup = TL.throwing_latent_setup()
+    task = setup.task
     demo = task.demonstrate(seed=0)
     theta0, tau = demo.dmp.to_vector(), float(demo.dmp.tau)
-    modes = T.arm_modes(task, theta0, tau)
+    modes = TL.arm_modes(task, theta0, tau)
     assert set(modes) == {"shoulder_yaw", "elbow_amplitude"}
 
     def landing(theta):
@@ -317,5 +341,5 @@ def test_arm_modes_turn_and_lengthen_the_real_throw():
     d_el, a_el = landing(theta0 + 0.1 * modes["elbow_amplitude"])
     assert 0.1 < a_yaw - a0 < 0.4
     assert 0.08 < d_el - d0 < 0.32
-    M = T.exploration_noise(task, theta0, tau, T.ExplorationConfig.for_task("throwing"))
+    M = setup.noise_matrix(theta0, TL.throw_layout(tau), setup.exploration())
     assert M.shape == (164, 166)

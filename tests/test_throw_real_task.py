@@ -5,16 +5,19 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from kinpractice.experiments import throwing as T
+from kinpractice.experiments import latent_collect as C
 from kinpractice.knowledge import KnowledgeBase
 from kinpractice.tasks.throwing.rewards import reward_for
 
 
 def test_collect_on_throwing_task_stores_every_rollout(tmp_path):
-    task = T.make_task("throwing")
-    cfg = T.CollectConfig(iterations_per_target=2, batch_targets=2)
+    from kinpractice.tasks.throwing.latent import throwing_latent_setup
+
+    setup = throwing_latent_setup()
+    task = setup.task
+    cfg = C.CollectConfig(iterations_per_target=2, batch_targets=2)
     with KnowledgeBase(tmp_path / "throws.db", create=True) as kb:
-        res = T.collect_rollouts(task, kb, 4, cfg)
+        res = C.collect_rollouts(setup, kb, 4, cfg)
         demo = kb.movements(task.name, "demonstration", with_trajectory=False)
         rollouts = kb.movements(task.name, "rollout", with_trajectory=False)
     assert res["done"] == 4 and len(rollouts) == 4 and len(demo) == 1

@@ -37,6 +37,13 @@ def reproductions() -> tuple[list, dict]:
             if rep.name in found:
                 raise RuntimeError(f"two experiment modules define the reproduction {rep.name!r}")
             found[rep.name] = rep
+    # The latent pipeline's reproductions are built in the command layer (they print).
+    from kinpractice.commands.latent import REPRODUCTIONS
+
+    for rep in REPRODUCTIONS:
+        if rep.name in found:
+            raise RuntimeError(f"two modules define the reproduction {rep.name!r}")
+        found[rep.name] = rep
     return [found[k] for k in sorted(found)], broken
 
 

@@ -1,4 +1,4 @@
-"""Latent spaces of movement-primitive parameters (seed B): deep autoencoder, PCA baseline,
+"""Latent spaces of movement-primitive parameters (the autoencoder paper): deep autoencoder, PCA baseline,
 the reconstruction study of Fig. 3 and PoWER search in the latent space.
 
 torch is imported by :mod:`kinpractice.latent.autoencoder` only; importing this

@@ -1,6 +1,6 @@
-"""Deep autoencoder of movement-primitive parameter vectors (seed B, sections 3-4).
+"""Deep autoencoder of movement-primitive parameter vectors (the autoencoder paper, sections 3-4).
 
-Architecture (seed B section 4, Fig. 1), for input size D = 164 by default:
+Architecture (the autoencoder paper, section 4, Fig. 1), for input size D = 164 by default:
 
     encoder g:  D -> 100 -> 50 -> L      every layer y = tanh(W x + b)
     decoder h:  L -> 50 -> 100 -> D      tanh on the hidden layers, linear output
@@ -10,7 +10,7 @@ hidden layer, so the latent code lies in (-1, 1)^L; the range actually reached
 by the training data is recorded in ``latent_low_`` / ``latent_high_`` for a
 learner that searches the latent space.
 
-Training (seed B eqs. 9-10) minimises the reconstruction error over the
+Training (the paper's eqs. 9-10) minimises the reconstruction error over the
 database, theta* = argmin 1/n sum_i L(theta_i, h(g(theta_i))). The paper names
 L the Euclidean distance; this implementation uses the *mean squared error*
 over the standardized coordinates, i.e. ||theta_n - h(g(theta_n))||^2 / D: the
@@ -39,7 +39,7 @@ from .normalization import LatentCodec, Standardizer, as_batch
 FORMAT_NAME = "kinpractice.latent.autoencoder"
 FORMAT_VERSION = 1
 
-#: Default sizes of seed B section 4: 164 inputs, hidden 100 and 50 on each side of the latent layer.
+#: Default sizes of the autoencoder paper, section 4: 164 inputs, hidden 100 and 50 on each side of the latent layer.
 SEED_B_INPUT_DIM = 164
 SEED_B_HIDDEN = (100, 50)
 
@@ -69,11 +69,11 @@ class Autoencoder(LatentCodec):
     Parameters
     ----------
     latent_dim : int
-        L, the size of the latent layer (seed B varies it from 2 to 10).
+        L, the size of the latent layer (the paper varies it from 2 to 10).
     hidden : tuple of int
         Hidden sizes between input and latent layer; the decoder mirrors them.
     input_dim : int or None
-        D, the length of a parameter vector (default 164, seed B's throwing vector, eq. 11);
+        D, the length of a parameter vector (default 164, the autoencoder paper's throwing vector, eq. 11);
         None takes it from the data in :meth:`fit`.
     seed : int
         Seeds weight initialisation, the train/validation split and mini-batch order.
@@ -309,7 +309,7 @@ class Autoencoder(LatentCodec):
         ----------
         expected_input_dim : int or None
             If given, refuse a model whose parameter-vector length differs
-            (e.g. 164 for seed B's throwing CDMP).
+            (e.g. 164 for the autoencoder paper's throwing CDMP).
 
         Raises
         ------

@@ -1,6 +1,6 @@
 """Per-dimension standardization of parameter vectors, shared by the autoencoder and PCA.
 
-A CDMP parameter vector (seed B eq. 11) mixes units: forcing-term weights
+A CDMP parameter vector (the autoencoder paper's eq. 11) mixes units: forcing-term weights
 (metres or radians per second squared, scaled by tau^2, often hundreds) next to
 start and goal poses (metres, or quaternion-log radians, below one). Without
 standardization the loss would be dominated by the weights and the poses would

@@ -1,4 +1,4 @@
-"""Reconstruction study of seed B, Fig. 3: trajectory error against database size and latent size.
+"""Reconstruction study of the autoencoder paper, Fig. 3: trajectory error against database size and latent size.
 
 For every database size n and latent size L, a model (the autoencoder and, for
 comparison, PCA at the same L) is fitted on the first n vectors of a seeded
@@ -18,7 +18,7 @@ squared Euclidean distance per time step (not divided by 3).
 The test set is fixed for the whole study and never seen by any model; the
 training subsets are nested (a larger database contains every smaller one), as
 if the database had grown over time, which isolates the effect of its size.
-Seed B reports that the error settles for databases above 200 examples and L > 4.
+The paper reports that the error settles for databases above 200 examples and L > 4.
 """
 
 from __future__ import annotations
@@ -34,7 +34,7 @@ from kinpractice.primitives.quaternion import qangle
 from .autoencoder import Autoencoder
 from .pca import PCABaseline
 
-__all__ = ["reconstruction_study", "cartesian_dmp_rollout", "CartesianDMPRollout", "plot_study_heatmaps", "plot_ae_vs_pca", "save_table"]
+__all__ = ["reconstruction_study", "trajectories", "cartesian_dmp_rollout", "CartesianDMPRollout", "plot_study_heatmaps", "plot_ae_vs_pca", "save_table"]
 
 TABLE_FORMAT = "kinpractice.latent.reconstruction_study"
 DEFAULT_DATABASE_SIZES = (25, 50, 100, 200, 400, 800)
@@ -45,7 +45,7 @@ Rollout = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
 
 
 class CartesianDMPRollout:
-    """``decode_rollout`` for seed B's throw vector (164 values for N = 25): CartesianDMP open-loop rollout.
+    """``decode_rollout`` for the autoencoder paper's throw vector (164 values for N = 25): CartesianDMP open-loop rollout.
 
     ``rollout(theta)`` is ``kinpractice.primitives.CartesianDMP.from_vector(theta, tau,
     n_basis).rollout(dt)``; :meth:`batch` rolls out many vectors at once with
@@ -54,11 +54,11 @@ class CartesianDMPRollout:
     Parameters
     ----------
     tau : float
-        Duration of the movement, seconds (not part of the vector, seed B eq. 11).
+        Duration of the movement, seconds (not part of the vector, the autoencoder paper's eq. 11).
     dt : float
         Output sample step, seconds.
     n_basis : int
-        Basis functions per dimension (25 in seed B).
+        Basis functions per dimension (25 in the autoencoder paper).
     """
 
     def __init__(self, tau: float, dt: float = 0.01, n_basis: int = 25) -> None:
@@ -84,7 +84,8 @@ def cartesian_dmp_rollout(tau: float, dt: float = 0.01, n_basis: int = 25) -> Ca
     return CartesianDMPRollout(tau, dt, n_basis)
 
 
-def _rollouts(decode_rollout: Rollout, thetas: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def trajectories(decode_rollout: Rollout, thetas: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Positions (B, T, 3) and quaternions (B, T, 4) of vectors (B, D) by ``decode_rollout`` (its ``batch`` if any)."""
     batch = getattr(decode_rollout, "batch", None)
     if batch is not None:
         # A rollout object may offer a vectorized path: (B, D) -> (B, T, 3), (B, T, 4).
@@ -151,7 +152,7 @@ def reconstruction_study(
     database_sizes : sequence of int
         Training-set sizes; sizes above the pool (n - n_test) are clipped to it.
     latent_sizes : sequence of int
-        Values of L (seed B: 2..10).
+        Values of L (the paper: 2..10).
     n_test : int
         Held-out vectors, drawn once with ``seed``.
     models : sequence of {"autoencoder", "pca"}
@@ -187,7 +188,7 @@ def reconstruction_study(
     test, pool = X[order[:n_test]], X[order[n_test:]]
     sizes = _clip_sizes(database_sizes, len(pool))
     Ls = sorted({int(L) for L in latent_sizes})
-    reference = _rollouts(decode_rollout, test)
+    reference = trajectories(decode_rollout, test)
 
     rows: list[dict[str, Any]] = []
     total, done = len(models) * len(sizes) * len(Ls), 0
@@ -212,7 +213,7 @@ def reconstruction_study(
                     # Both models standardize with the same statistics of `train`, so this column
                     # compares them in one unit system.
                     row["parameter_mse_standardized"] = float(np.mean(((rec - test) / model.scaler_.scale_) ** 2))
-                    pos, ori = _trajectory_errors(reference, _rollouts(decode_rollout, rec))
+                    pos, ori = _trajectory_errors(reference, trajectories(decode_rollout, rec))
                     row.update(position_mse_m2=pos, orientation_mse_rad2=ori)
                 rows.append(row)
                 done += 1
@@ -248,11 +249,8 @@ def _grid(table: dict[str, Any], model: str, key: str) -> np.ndarray:
 
 def plot_study_heatmaps(table: dict[str, Any], out_dir: str | os.PathLike, model: str = "autoencoder") -> list[str]:
     """Write ``<model>_position_mse.png`` and ``<model>_orientation_mse.png`` (database size x L, log colours)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     from matplotlib.colors import LogNorm
+    from matplotlib.figure import Figure
 
     os.makedirs(out_dir, exist_ok=True)
     paths = []
@@ -261,7 +259,9 @@ def plot_study_heatmaps(table: dict[str, Any], out_dir: str | os.PathLike, model
         finite = grid[np.isfinite(grid) & (grid > 0)]
         if finite.size == 0:
             raise ValueError(f"table holds no positive {key} values for model {model!r}")
-        fig, ax = plt.subplots(figsize=(6, 4))
+        # A bare Figure draws with the Agg canvas and leaves the user's pyplot backend alone.
+        fig = Figure(figsize=(6, 4))
+        ax = fig.subplots()
         im = ax.imshow(grid, origin="lower", aspect="auto", norm=LogNorm(vmin=finite.min(), vmax=finite.max()),
                        cmap="viridis")
         ax.set_xticks(range(len(table["latent_sizes"])), [str(L) for L in table["latent_sizes"]])
@@ -273,7 +273,6 @@ def plot_study_heatmaps(table: dict[str, Any], out_dir: str | os.PathLike, model
         fig.tight_layout()
         path = os.path.join(os.fspath(out_dir), f"{model}_{key.rsplit('_', 1)[0]}.png")
         fig.savefig(path, dpi=100)
-        plt.close(fig)
         paths.append(path)
     return paths
 
@@ -281,16 +280,14 @@ def plot_study_heatmaps(table: dict[str, Any], out_dir: str | os.PathLike, model
 def plot_ae_vs_pca(table: dict[str, Any], path: str | os.PathLike, database_size: int | None = None) -> str:
     """Curves of position and orientation MSE against L for the autoencoder and PCA at one database size
     (default the largest), log scale; written as PNG to ``path``."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure
 
     sizes = table["database_sizes"]
     size = sizes[-1] if database_size is None else int(database_size)
     if size not in sizes:
         raise ValueError(f"database_size {size} is not in the table (it has {sizes})")
-    fig, axes = plt.subplots(1, 2, figsize=(9, 3.5))
+    fig = Figure(figsize=(9, 3.5))
+    axes = fig.subplots(1, 2)
     for ax, (key, label) in zip(axes, (("position_mse_m2", "position MSE [m$^2$]"),
                                        ("orientation_mse_rad2", "orientation MSE [rad$^2$]"))):
         for model, style in (("autoencoder", "o-"), ("pca", "s--")):
@@ -305,7 +302,6 @@ def plot_ae_vs_pca(table: dict[str, Any], path: str | os.PathLike, database_size
     fig.suptitle(f"reconstruction error, database of {size}")
     fig.tight_layout()
     fig.savefig(os.fspath(path), dpi=100)
-    plt.close(fig)
     return os.fspath(path)
 
 

@@ -1,7 +1,7 @@
 """A pure-numpy stand-in for the throwing task: a rigid spoon flicks a ball, drag-free flight.
 
-For trying the seed-B pipeline (collection, autoencoder study, latent
-learning) in seconds and in tests, without pybullet. It offers the same
+For trying the autoencoder paper's pipeline (collection, autoencoder study,
+latent learning) in seconds and in tests, without pybullet. It offers the same
 interface as :class:`kinpractice.tasks.throwing.ThrowingTask`: query (distance m,
 angle rad) of a basket on the floor, ``execute(movement, query, seed, reward)``
 with the same measurement names and the same reward systems

@@ -1,10 +1,10 @@
-"""Figures of seed B's learning comparison (matplotlib, Agg backend, PNG).
+"""Figures of the latent-versus-parameter-space comparison (matplotlib ``Figure``, PNG; no backend is chosen).
 
-- :func:`plot_error_curves` -- Fig. 4: mean landing error (metres) per
-  iteration, one panel per search space, one line per reward system, shaded
-  between the 25th and 75th percentile over the runs (failed throws left out);
-- :func:`plot_first_hit` -- Fig. 5: mean and maximum number of throws until
-  the first hit, per reward system and search space (runs without a hit are
+- :func:`plot_error_curves` -- Fig. 4 of the autoencoder paper: mean task error
+  per iteration, one panel per search space, one line per reward system, shaded
+  between the 25th and 75th percentile over the runs (failed roll-outs left out);
+- :func:`plot_first_hit` -- Fig. 5: mean and maximum number of roll-outs until
+  the first success, per reward system and search space (runs without one are
   not in the bars; their count is written above them).
 """
 
@@ -18,26 +18,26 @@ import numpy as np
 __all__ = ["plot_error_curves", "plot_first_hit"]
 
 COLORS = {"exact": "tab:red", "unsigned": "tab:green", "signed": "tab:blue"}
-SPACE_TITLES = {"cdmp": "PoWER in CDMP space (164 parameters)", "latent": "PoWER in latent space"}
+SPACE_TITLES = {"cdmp": "PoWER in parameter (DMP) space", "latent": "PoWER in latent space"}
 
 
-def _pyplot():
-    import matplotlib
+def _figure(**kwargs):
+    # A bare Figure draws with the Agg canvas and leaves the user's pyplot backend alone.
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
+    return Figure(**kwargs)
 
 
-def plot_error_curves(result: dict[str, Any], path) -> str:
-    """Fig. 4 from a :func:`~kinpractice.experiments.throwing_learning.compare_spaces` result; returns the path."""
-    plt = _pyplot()
+def plot_error_curves(result: dict[str, Any], path, error_label: str = "error") -> str:
+    """Fig. 4 from a :func:`~kinpractice.experiments.latent_learn.compare_spaces` result; returns the path."""
     spaces = list(result["cases"])
-    fig, axes = plt.subplots(1, len(spaces), figsize=(5.5 * len(spaces), 4), sharey=True, squeeze=False)
+    fig = _figure(figsize=(5.5 * len(spaces), 4))
+    axes = fig.subplots(1, len(spaces), sharey=True, squeeze=False)
+    unit = None
     for ax, space in zip(axes[0], spaces):
         for reward, case in result["cases"][space].items():
-            e = np.array([[np.nan if v is None else v for v in row] for row in case["errors_m"]], dtype=float)
+            unit = case.get("error_unit", unit)
+            e = np.array([[np.nan if v is None else v for v in row] for row in case["errors"]], dtype=float)
             it = np.arange(1, e.shape[1] + 1)
             with np.errstate(all="ignore"):
                 ok = np.isfinite(e).any(axis=0)
@@ -47,27 +47,28 @@ def plot_error_curves(result: dict[str, Any], path) -> str:
                 lo[ok], hi[ok] = np.nanpercentile(e[:, ok], [25, 75], axis=0)
             ax.plot(it, mean, color=COLORS.get(reward), label=reward)
             ax.fill_between(it, lo, hi, color=COLORS.get(reward), alpha=0.2)
-        ax.set_title(SPACE_TITLES.get(space, space))
-        ax.set_xlabel("iteration (throw)")
+        dim = next(iter(result["cases"][space].values())).get("search_dim")
+        ax.set_title(SPACE_TITLES.get(space, space) + (f", {dim} dimensions" if dim else ""))
+        ax.set_xlabel("iteration (roll-out)")
         ax.grid(alpha=0.3)
         ax.legend()
-    axes[0][0].set_ylabel("landing error [m]")
+    axes[0][0].set_ylabel(f"{error_label} [{unit}]" if unit else error_label)
     fig.tight_layout()
     fig.savefig(os.fspath(path), dpi=100)
-    plt.close(fig)
     return os.fspath(path)
 
 
 def plot_first_hit(result: dict[str, Any], path) -> str:
-    """Fig. 5: bars of mean (left) and maximum (right) throws until the first hit; returns the path."""
-    plt = _pyplot()
+    """Fig. 5: bars of mean (left) and maximum (right) roll-outs until the first success; returns the path."""
     summary = result["summary"]
     spaces = list(summary)
     rewards = list(next(iter(summary.values())))
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+    fig = _figure(figsize=(10, 4))
+    axes = fig.subplots(1, 2)
     width = 0.8 / len(spaces)
     for ax, key, title in zip(axes, ("mean_throws_to_first_hit", "max_throws_to_first_hit"),
-                              ("average throws until the first hit", "maximum throws until the first hit")):
+                              ("average roll-outs until the first success",
+                               "maximum roll-outs until the first success")):
         for s, space in enumerate(spaces):
             values = [summary[space][r][key] for r in rewards]
             x = np.arange(len(rewards)) + (s - (len(spaces) - 1) / 2) * width
@@ -78,10 +79,9 @@ def plot_first_hit(result: dict[str, Any], path) -> str:
                             ha="center", va="bottom", fontsize=7)
         ax.set_xticks(np.arange(len(rewards)), rewards)
         ax.set_ylim(bottom=0, top=max(1.0, ax.get_ylim()[1]))
-        ax.set_ylabel("throws")
+        ax.set_ylabel("roll-outs")
         ax.set_title(title)
-        ax.legend(title="space (hits/runs)")
+        ax.legend(title="space (successes/runs)")
     fig.tight_layout()
     fig.savefig(os.fspath(path), dpi=100)
-    plt.close(fig)
     return os.fspath(path)
