@@ -1,15 +1,16 @@
-"""Seed B's learning comparison as a benchmark: PoWER in latent space vs in CDMP space; prints JSON.
+"""The autoencoder paper's learning comparison as a benchmark: PoWER in latent space vs parameter space; prints JSON.
 
-For every seed: collect a roll-out database (PoWER in CDMP space, every rollout
-kept), train the comparison autoencoder (L latent variables on the first
-``--train`` throws), and run ``--runs`` learning runs of ``--iterations``
-throws per (space, reward system) to held-out targets
-(:func:`kinpractice.experiments.throwing_learning.compare_spaces`). The
-baseline measured in the same run is PoWER in CDMP space (seed B's "task
-space"). Reported per space x reward over the seeds: mean, std and max of the
-per-seed mean throws to the first hit (runs that hit), the hit rate, the mean
-with misses counted as ``iterations + 1``, the final landing error, and the
-wall time of each stage.
+For every seed: collect a roll-out database (PoWER in the task's parameter space,
+every roll-out kept), train the comparison autoencoder (L latent variables on the
+first ``--train`` movements), and run ``--runs`` learning runs of ``--iterations``
+roll-outs per (space, reward system) at held-out targets
+(:func:`kinpractice.experiments.latent_learn.compare_spaces`). The baseline
+measured in the same run is PoWER in parameter space (the paper's CDMP space).
+Reported per space x reward over the seeds: mean, std and max of the per-seed
+mean roll-outs to the first success (runs that succeeded), the success rate, the
+mean with misses counted as ``iterations + 1``, the final task error, and the
+wall time of each stage. Any task with a latent setup (``--task``: throwing,
+synthetic, pouring, ...).
 
 Usage::
 
@@ -19,11 +20,11 @@ Usage::
     python benchmarks/bench_latent.py --task throwing --reuse /tmp/latent_results/full_s0 --cdmp-exploration generic
 
 ``--reuse DIR`` takes the database, comparison model and test targets of a finished
-``kinpractice reproduce throwing --out DIR`` and runs CDMP-space PoWER only, with
-another exploration (``--cdmp-exploration``): ``generic`` -- the seed-B-like parameter
-noise without arm modes (0.03 of the weights, 1 cm, 0.02 rad; the earlier default),
-``wide`` -- the arm modes at twice the collection's size, ``collection`` -- as collected.
-The latent and default CDMP cases of that folder are the comparison.
+``kinpractice reproduce throwing --out DIR`` and runs parameter-space PoWER only, with
+another exploration (``--cdmp-exploration``): ``generic`` -- the task's generic Gaussian
+exploration (for throwing 0.03 of the weights, 1 cm, 0.02 rad, no arm modes), ``wide`` --
+the arm modes at twice the collection's size, ``collection`` -- as collected.
+The latent and default parameter-space cases of that folder are the comparison.
 """
 
 from __future__ import annotations
@@ -39,70 +40,72 @@ import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), os.pardir))
 
-from kinpractice.experiments import throwing as T  # noqa: E402
-from kinpractice.experiments.throwing_learning import LearningConfig, compare_spaces  # noqa: E402
+from kinpractice.experiments import latent_collect as C  # noqa: E402
+from kinpractice.experiments.latent_learn import LearningConfig, compare_spaces  # noqa: E402
+from kinpractice.experiments.latent_study import train_latent_model  # noqa: E402
+from kinpractice.experiments.latent_tasks import latent_setup, latent_task_names  # noqa: E402
 from kinpractice.knowledge import KnowledgeBase  # noqa: E402
 from kinpractice.learn.backends import make_backend  # noqa: E402
 
 
 def one_seed(args, seed: int) -> dict:
-    task = T.make_task(args.task)
+    setup = latent_setup(args.task)
     times = {}
     with tempfile.TemporaryDirectory() as tmp, make_backend(args.backend, args.workers) as backend:
-        with KnowledgeBase(os.path.join(tmp, "throws.db"), create=True) as kb:
+        with KnowledgeBase(os.path.join(tmp, "rollouts.db"), create=True) as kb:
             t0 = time.perf_counter()
-            T.collect_rollouts(task, kb, args.rollouts, T.CollectConfig.for_task(args.task, seed=seed),
-                              backend=backend)
+            C.collect_rollouts(setup, kb, args.rollouts, C.CollectConfig(seed=seed), backend=backend)
             times["collect_s"] = time.perf_counter() - t0
-            thetas, queries, tau = T.collected_throws(kb, task.name)
-            landings = T.collected_landings(kb, task.name)
-            theta0, _ = T.start_throw(task, kb)
-            landing0 = T.start_landing(kb, task.name)
-        t0 = time.perf_counter()
-        training = {"max_epochs": args.max_epochs, "patience": max(10, args.max_epochs // 10), "val_fraction": 0.2,
-                    "batch_size": 32, "lr": 1e-3}
-        model = T.train_latent_model(thetas, args.latent_dim, args.train, seed=seed, training=training)
-        times["train_s"] = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        config = LearningConfig.for_task(args.task, n_runs=args.runs, n_iterations=args.iterations, seed=seed,
-                                         sigma_latent=args.sigma_latent)
-        result = compare_spaces(task, theta0, tau, model, config, avoid_queries=queries, start_landing_xy=landing0,
-                                reach_xy=landings, backend=backend)
-        times["learn_s"] = time.perf_counter() - t0
+            thetas, queries, _ = C.collected_vectors(kb, setup.name)
+            outcomes = C.collected_outcome_points(setup, kb)
+            reference = C.start_movement(setup, kb)
+            t0 = time.perf_counter()
+            training = {"max_epochs": args.max_epochs, "patience": max(10, args.max_epochs // 10),
+                        "val_fraction": 0.2, "batch_size": 32, "lr": 1e-3}
+            model = train_latent_model(setup, thetas, args.latent_dim, args.train, seed=seed, training=training)
+            times["train_s"] = time.perf_counter() - t0
+            t0 = time.perf_counter()
+            config = LearningConfig(n_runs=args.runs, n_iterations=args.iterations, seed=seed,
+                                    sigma_latent=args.sigma_latent)
+            result = compare_spaces(setup, kb, model, config, avoid_queries=queries, start=reference,
+                                    reach_points=outcomes, backend=backend)
+            times["learn_s"] = time.perf_counter() - t0
     return {"seed": seed, "summary": result["summary"], "times": times}
 
 
-#: CDMP explorations of ``--cdmp-exploration`` (ExplorationConfig fields over the task defaults).
-CDMP_EXPLORATIONS = {
-    "collection": {},
-    "generic": {"sigma_weights": 0.03, "sigma_goal_m": 0.01, "sigma_goal_rad": 0.02, "sigma_shoulder_yaw_rad": 0.0,
-                "sigma_elbow_amplitude": 0.0},
-    "wide": {"sigma_shoulder_yaw_rad": 0.16, "sigma_elbow_amplitude": 0.12},
-}
+def cdmp_exploration(setup, name: str):
+    """The parameter-space exploration of ``--cdmp-exploration``: ``collection`` (the task's default),
+    ``generic`` (its generic Gaussian, no named option), ``wide`` (the default's modes at twice their size)."""
+    if name == "collection":
+        return setup.exploration()
+    if name == "generic":
+        return setup.exploration(None)
+    base = setup.exploration()
+    return base.updated(modes={k: 2.0 * v for k, v in base.modes.items()})
+
+
+CDMP_EXPLORATIONS = ("collection", "generic", "wide")
 
 
 def reuse_folder(args) -> dict:
     """CDMP-space cases on a finished reproduction folder (same database, start throw and test targets)."""
-    import dataclasses
-
-    from kinpractice.experiments.throwing_learning import LearningConfig, run_case, summarize_case
+    from kinpractice.experiments.latent_learn import run_case, summarize_case
 
     summary = json.loads(open(os.path.join(args.reuse, "summary.json")).read())
-    task = T.make_task(summary["task"])
-    with KnowledgeBase(os.path.join(args.reuse, "throws.db"), readonly=True) as kb:
-        theta0, tau = T.start_throw(task, kb)
+    setup = latent_setup(summary["task"])
     learning = summary["learning_config"]
-    exploration = T.ExplorationConfig.for_task(summary["task"], **CDMP_EXPLORATIONS[args.cdmp_exploration])
-    config = LearningConfig.for_task(summary["task"], exploration=exploration, n_runs=learning["n_runs"],
-                                     n_iterations=learning["n_iterations"], seed=learning["seed"])
-    targets = np.array([[np.hypot(x, y), np.arctan2(y, x)] for x, y in summary["test_targets_xy_m"]])
+    exploration = cdmp_exploration(setup, args.cdmp_exploration)
+    config = LearningConfig(exploration=exploration, n_runs=learning["n_runs"], n_iterations=learning["n_iterations"],
+                            seed=learning["seed"])
+    targets = np.array(summary["test_targets"], dtype=float)
     out, t0 = {}, time.perf_counter()
-    with make_backend(args.backend, args.workers) as backend:
-        for reward in ("exact", "unsigned", "signed"):
-            case = run_case(task, "cdmp", reward, theta0, tau, targets, config, backend=backend)
+    with make_backend(args.backend, args.workers) as backend, \
+            KnowledgeBase(os.path.join(args.reuse, "rollouts.db"), readonly=True) as kb:
+        for reward in setup.rewards:
+            case = run_case(setup, "cdmp", reward, kb, targets, config, backend=backend)
             out[reward] = {"summary": summarize_case(case), "first_hit": case["first_hit"]}
-    return {"benchmark": f"CDMP-space PoWER with the {args.cdmp_exploration!r} exploration on {args.reuse}",
-            "exploration": dataclasses.asdict(exploration), "cases": out,
+    return {"benchmark": f"parameter-space PoWER with the {args.cdmp_exploration!r} exploration on {args.reuse}",
+            "exploration": exploration.to_json(), "cases": out,
             "reference": {s: {r: summary["learning"][s][r] for r in summary["learning"][s]} for s in summary["learning"]},
             "wall_time_s": time.perf_counter() - t0}
 
@@ -115,21 +118,22 @@ def aggregate(per_seed: list[dict]) -> dict:
             means = [c["mean_throws_to_first_hit"] for c in cases if c["mean_throws_to_first_hit"] is not None]
             maxes = [c["max_throws_to_first_hit"] for c in cases if c["max_throws_to_first_hit"] is not None]
             cens = [c["mean_throws_to_first_hit_misses_as_budget_plus_1"] for c in cases]
-            final = [c["final_error_m"] for c in cases if c["final_error_m"] is not None]
+            final = [c["final_error"] for c in cases if c["final_error"] is not None]
             out.setdefault(space, {})[reward] = {
                 "mean_throws_to_first_hit": float(np.mean(means)) if means else None,
                 "std_throws_to_first_hit": float(np.std(means)) if means else None,
                 "max_throws_to_first_hit": int(max(maxes)) if maxes else None,
                 "hit_rate": float(sum(c["runs_with_hit"] for c in cases) / sum(c["runs"] for c in cases)),
                 "mean_throws_misses_as_budget_plus_1": float(np.mean(cens)),
-                "final_error_m": float(np.mean(final)) if final else None,
+                "final_error": float(np.mean(final)) if final else None,
+                "error_unit": cases[0].get("error_unit"),
             }
     return out
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--task", choices=T.TASKS, default="synthetic")
+    ap.add_argument("--task", choices=latent_task_names(), default="synthetic")
     ap.add_argument("--quick", action="store_true", help="2 seeds, 130 rollouts, 6 runs x 20 throws")
     ap.add_argument("--seeds", type=int, default=None)
     ap.add_argument("--rollouts", type=int, default=None)
@@ -143,7 +147,7 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=None)
     ap.add_argument("--out", default=None, help="also write the JSON here")
     ap.add_argument("--reuse", default=None, help="a finished `kinpractice reproduce throwing --out` folder")
-    ap.add_argument("--cdmp-exploration", choices=sorted(CDMP_EXPLORATIONS), default="generic")
+    ap.add_argument("--cdmp-exploration", choices=CDMP_EXPLORATIONS, default="generic")
     args = ap.parse_args()
     if args.reuse is not None:
         text = json.dumps(reuse_folder(args), indent=1)
@@ -160,7 +164,7 @@ def main() -> None:
     t0 = time.perf_counter()
     per_seed = [one_seed(args, s) for s in range(args.seeds)]
     report = {
-        "benchmark": "seed B learning comparison: PoWER in latent space vs CDMP space (baseline)",
+        "benchmark": "the autoencoder paper's learning comparison: PoWER in latent space vs parameter space (baseline)",
         "settings": {k: getattr(args, k) for k in ("task", "seeds", "rollouts", "train", "latent_dim", "max_epochs",
                                                    "runs", "iterations", "sigma_latent", "backend")},
         "aggregate": aggregate(per_seed),

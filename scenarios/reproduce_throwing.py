@@ -1,7 +1,7 @@
-"""Reproduce seed B (autoencoder throwing) end to end; the same as ``kinpractice reproduce throwing``.
+"""Reproduce the autoencoder paper (throwing) end to end; the same as ``kinpractice reproduce throwing``.
 
-Steps (see :mod:`kinpractice.experiments.throwing_pipeline`): collect PoWER
-roll-outs in CDMP space into ``OUT/throws.db``; the autoencoder study of
+Steps (see :mod:`kinpractice.experiments.latent_reproduction`): collect PoWER
+roll-outs in CDMP space into ``OUT/rollouts.db``; the autoencoder study of
 Fig. 3 into ``OUT/study``; the L = 4 autoencoder trained on 200 throws; PoWER
 in latent space versus CDMP space for the exact, unsigned and signed rewards,
 25 runs each (Figs. 4-5); ``OUT/summary.json``. Resumable: run it again with
