@@ -343,3 +343,26 @@ def test_arm_modes_turn_and_lengthen_the_real_throw():
     assert 0.08 < d_el - d0 < 0.32
     M = setup.noise_matrix(theta0, TL.throw_layout(tau), setup.exploration())
     assert M.shape == (164, 166)
+
+
+def test_cli_latent_steps_take_the_task_name(tmp_path, capsys):
+    db = tmp_path / "s.db"
+    assert main(["latent", "collect", "synthetic", "--db", str(db), "--rollouts", "12", "--quiet",
+                 "--iterations-per-target", "4", "--batch", "3"]) == 0
+    assert "12 collected throwing_synthetic rollouts" in capsys.readouterr().out
+    assert main(["latent", "learn", "synthetic", "--db", str(db), "--out", str(tmp_path / "ln"), "--train-size",
+                 "12", "--latent-dim", "2", "--max-epochs", "3", "--patience", "2", "--runs", "1", "--iterations",
+                 "2", "--rewards", "signed", "--quiet"]) == 0
+    summary = json.loads((tmp_path / "ln" / "summary.json").read_text())
+    assert set(summary["learning"]["latent"]) == {"signed"}
+    capsys.readouterr()
+    for argv, words in ((["latent", "collect", "juggling", "--db", str(tmp_path / "j.db"), "--rollouts", "2"],
+                         "unknown task 'juggling'"),
+                        (["latent", "learn", "synthetic", "--db", str(db), "--out", str(tmp_path / "x"),
+                          "--rewards", "loud"], "unknown reward system 'loud'"),
+                        (["latent", "collect", "synthetic", "--db", str(tmp_path / "k.db"), "--rollouts", "2",
+                          "--exploration", "arm_modes"], "unknown exploration option 'arm_modes'")):
+        assert main(argv) == 2
+        err = capsys.readouterr().err.strip()
+        assert err.count("\n") == 0 and words in err, err
+    assert not (tmp_path / "j.db").exists() and not (tmp_path / "x").exists() and not (tmp_path / "k.db").exists()

@@ -15,6 +15,15 @@ these modules choose what to run, report it and plot it.
 - :mod:`~kinpractice.experiments.pouring` -- the pouring experiment (seed A, section IV).
 - :mod:`~kinpractice.experiments.synthetic` -- ``reach3``, a numpy task for trying the pipeline in seconds.
 
+The autoencoder paper's pipeline, on any task with a
+:class:`~kinpractice.latent.setup.LatentSetup` (:mod:`~kinpractice.experiments.latent_tasks`):
+
+- :mod:`~kinpractice.experiments.latent_collect` -- the roll-out database (PoWER at many targets);
+- :mod:`~kinpractice.experiments.latent_study` -- Fig. 3, the comparison autoencoder;
+- :mod:`~kinpractice.experiments.latent_learn` -- Figs. 4-5, latent versus parameter space;
+- :mod:`~kinpractice.experiments.latent_figures` -- their figures;
+- :mod:`~kinpractice.experiments.latent_reproduction` -- all of it into a report folder.
+
 Experiments by task name are in :data:`EXPERIMENTS`; :func:`get_experiment`
 imports one. A module here that defines ``REPRODUCTION`` (a
 :class:`~kinpractice.experiments.reproduction.Reproduction`) becomes a
