@@ -3,7 +3,7 @@
 Extension point: every module of :mod:`kinpractice.experiments` that defines
 ``REPRODUCTION`` (a :class:`kinpractice.experiments.reproduction.Reproduction`)
 is a subcommand here, found at start-up. To add ``throwing``, write
-``kinpractice/experiments/throwing.py`` with ``REPRODUCTION = Reproduction(
+``kinpractice/experiments/NAME.py`` with ``REPRODUCTION = Reproduction(
 "throwing", help, add_arguments, run)``; nothing in this file changes. Those
 modules must import only light modules at their top (numpy at most), so
 that ``kinpractice --help`` stays fast.

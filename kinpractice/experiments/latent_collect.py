@@ -29,7 +29,7 @@ is largely the structure this exploration put into the database.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Callable
 
 import numpy as np
@@ -150,13 +150,15 @@ def target_box(setup, low=None, high=None, start=None) -> tuple[np.ndarray, np.n
 
 def collect_targets(setup, config: CollectConfig, n_targets: int, start=None) -> np.ndarray:
     """Queries (n_targets, m) of the collection's targets 0..n-1 in :func:`target_box`."""
+    lo, hi = target_box(setup, config.target_low, config.target_high, start)
+    return np.array([_target(lo, hi, config.seed, j) for j in range(n_targets)]).reshape(n_targets, lo.size)
+
+
+def _target(lo: np.ndarray, hi: np.ndarray, seed: int, j: int) -> np.ndarray:
+    """Target ``j``: uniform in the box, drawn from ``rollout_seed(seed, 1, j)`` alone."""
     from kinpractice.learn.backends import rollout_seed
 
-    lo, hi = target_box(setup, config.target_low, config.target_high, start)
-    m = lo.size
-    out = [lo + np.random.default_rng(rollout_seed(config.seed, 1, j)).uniform(size=m) * (hi - lo)
-           for j in range(n_targets)]
-    return np.array(out).reshape(n_targets, m)
+    return lo + np.random.default_rng(rollout_seed(seed, 1, j)).uniform(size=lo.size) * (hi - lo)
 
 
 def start_movement(setup, kb, seed: int = 0):
@@ -206,11 +208,10 @@ def collect_rollouts(
     reference = start_movement(setup, kb, seed=config.seed)
     reward = setup.reward(config.reward)
     lo, hi = target_box(setup, config.target_low, config.target_high, reference)
-    m = lo.size
     noise_cache: dict[bytes, np.ndarray] = {}
 
     def target(j: int) -> np.ndarray:
-        return lo + np.random.default_rng(rollout_seed(config.seed, 1, j)).uniform(size=m) * (hi - lo)
+        return _target(lo, hi, config.seed, j)
 
     def new_search(j: int, query):
         start = setup.start(kb, query, config.seed)
