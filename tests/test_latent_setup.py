@@ -109,8 +109,8 @@ def test_pouring_setup_vector_blocks_and_tool_path_match_the_arm():
     M = setup.noise_matrix(theta, layout, setup.exploration())
     sd = np.sqrt(np.sum(M**2, axis=1))
     w = np.abs(theta[:140].reshape(7, 20)).max(axis=1)
-    np.testing.assert_allclose(sd[:140], np.repeat(0.05 * w, 20), rtol=1e-9)
-    np.testing.assert_allclose(sd[140:], [0.1] + [0.02] * 7, rtol=1e-12)
+    np.testing.assert_allclose(sd[:140], np.repeat(0.01 * w, 20), rtol=1e-9)
+    np.testing.assert_allclose(sd[140:], [0.05] + [0.01] * 7, rtol=1e-12)
     # The study's tool path is the arm's forward kinematics of the joint rollout at 201 phase points:
     # checked against KinematicChain.fk sample by sample (same chain, same floats up to rounding).
     p, q = JointDMPToolPath(layout, setup.task.config.base_position_m)(theta)
