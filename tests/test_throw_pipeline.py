@@ -366,3 +366,22 @@ def test_cli_latent_steps_take_the_task_name(tmp_path, capsys):
         err = capsys.readouterr().err.strip()
         assert err.count("\n") == 0 and words in err, err
     assert not (tmp_path / "j.db").exists() and not (tmp_path / "x").exists() and not (tmp_path / "k.db").exists()
+
+
+def test_a_task_without_outcome_points_places_test_targets_by_queries_alone(tmp_path):
+    # Pouring reports no outcome point: the collection's outcomes are (n, 0) and the test targets
+    # are kept away from the collection's targets in normalized query units only.
+    import dataclasses
+
+    setup = dataclasses.replace(TL.synthetic_latent_setup(), outcome_point=lambda meas: None, target_point=None,
+                                learning_defaults={"max_reach": None, "min_separation": 0.2})
+    with KnowledgeBase(tmp_path / "n.db", create=True) as kb:
+        C.collect_rollouts(setup, kb, 6, C.CollectConfig(iterations_per_target=2, batch_targets=3))
+        outcomes = C.collected_outcome_points(setup, kb)
+        _, queries, _ = C.collected_vectors(kb, setup.name)
+    assert outcomes.shape == (6, 0)
+    cfg = LearningConfig(n_runs=4).resolved(setup)
+    targets = draw_test_targets(setup, cfg, avoid_queries=queries, reach_points=outcomes)
+    unit = setup.task.query_space.normalize(targets)
+    seen = setup.task.query_space.normalize(queries)
+    assert np.min(np.linalg.norm(unit[:, None] - seen[None], axis=-1)) >= 0.2

@@ -255,6 +255,8 @@ def collected_outcome_points(setup, kb) -> np.ndarray:
         p = None if "failure" in m.extra else setup.outcome_point(m.measurements)
         pts.append(p)
     k = next((len(p) for p in pts if p is not None), 0)
+    if k == 0:  # the task reports no outcome point (pouring): nothing to place test targets by
+        return np.zeros((len(pts), 0))
     return np.array([np.full(k, np.nan) if p is None else np.asarray(p, dtype=float) for p in pts]).reshape(-1, k)
 
 
