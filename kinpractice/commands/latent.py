@@ -76,17 +76,17 @@ def _backend(args):
 def _progress(total: int, desc: str, quiet: bool, unit: str = "rollout"):
     if quiet:
         return None, (lambda: None)
-    from tqdm import tqdm
+    from kinpractice.progress import Progress
 
-    bar = tqdm(total=total, desc=desc, unit=unit, dynamic_ncols=True)
+    bar = Progress(total=total, desc=desc, unit=unit)
     return bar, bar.close
 
 
 def _setup(args):
+    from kinpractice.commands._output import check_seed
     from kinpractice.experiments.latent_tasks import latent_setup
 
-    if getattr(args, "seed", 0) < 0:
-        raise ValueError(f"--seed must be a non-negative integer, got {args.seed}")
+    check_seed(args.seed)
     return latent_setup(args.task)
 
 
@@ -96,15 +96,15 @@ def _exploration(args, setup):
 
 
 def _check_db_path(path: Path) -> None:
-    if path.is_dir():
-        raise ValueError(f"--db {path} is a directory, expected a database file")
-    if not path.parent.is_dir():
-        raise FileNotFoundError(f"--db {path}: directory {path.parent} does not exist")
+    from kinpractice.commands._output import output_file
+
+    output_file(path, "--db")
 
 
 def _check_out(path: Path) -> None:
-    if path.exists() and not path.is_dir():
-        raise ValueError(f"--out {path} exists and is not a directory")
+    from kinpractice.commands._output import output_folder
+
+    output_folder(path, "--out")
 
 
 # ------------------------------------------------------------------------- collect
@@ -127,7 +127,8 @@ def run_collect(args) -> int:
         def progress(info):
             if bar is not None:
                 bar.update(1)
-                bar.set_postfix(target=info["target"], reward="fail" if info["failure"] else f"{info['reward']:.2f}")
+                bar.set_postfix_str(f"target {info['target']}, "
+                                    + ("failed" if info["failure"] else f"R {info['reward']:.2f}"))
 
         try:
             result = collect_rollouts(setup, kb, args.rollouts, config, backend=backend, progress=progress,
@@ -253,7 +254,8 @@ def add_step_parsers(sub, task_argument: bool, names=("collect", "study", "learn
                        description="PoWER in the task's parameter space learns at targets from its start movement; "
                        "every roll-out is stored. Resumable: --rollouts is the total wanted in the database.")
     task(c)
-    c.add_argument("--db", type=Path, required=True, help="knowledge database (SQLite), created if missing")
+    c.add_argument("--db", type=Path, required=True,
+                   help="knowledge database (SQLite), created if missing (its directory must exist)")
     c.add_argument("--rollouts", type=int, required=True, metavar="N", help="total rollouts wanted in the database")
     c.add_argument("--iterations-per-target", type=int, default=20, metavar="K",
                    help="PoWER roll-outs per target (default 20)")
@@ -269,7 +271,8 @@ def add_step_parsers(sub, task_argument: bool, names=("collect", "study", "learn
                        "database size x latent size; writes study.json and heat maps into --out.")
     task(s)
     s.add_argument("--db", type=Path, required=True, help="database written by the collect step")
-    s.add_argument("--out", type=Path, required=True, help="output folder")
+    s.add_argument("--out", type=Path, required=True,
+                   help="output folder (created if missing; its parent directory must exist)")
     s.add_argument("--sizes", type=_ints, default=[25, 50, 100, 200, 400, 800],
                    help="database sizes (default 25,50,100,200,400,800)")
     s.add_argument("--latent", type=_ints, default=list(range(2, 11)), help="latent sizes (default 2-10)")
@@ -287,7 +290,8 @@ def add_step_parsers(sub, task_argument: bool, names=("collect", "study", "learn
     ln.add_argument("--db", type=Path, required=True, help="database written by the collect step")
     ln.add_argument("--model", type=Path, default=None,
                     help="autoencoder file (.npz); default: train one on the database (--latent-dim, --train-size)")
-    ln.add_argument("--out", type=Path, required=True, help="output folder")
+    ln.add_argument("--out", type=Path, required=True,
+                    help="output folder (created if missing; its parent directory must exist)")
     ln.add_argument("--latent-dim", type=int, default=4, help="L of a model trained here (default 4)")
     ln.add_argument("--train-size", type=int, default=200, help="movements a model trained here sees (default 200)")
     ln.add_argument("--max-epochs", type=int, default=2000, help="training epochs of a model trained here")
@@ -323,7 +327,8 @@ def add_reproduce_arguments(p, task: str | None = None) -> None:
                    help="small sizes (130 rollouts, 3x3 study, 6 runs x 20 roll-outs per case) instead of the "
                    "paper's (900 rollouts, 6x9 study, 25 runs x 40 roll-outs)")
     p.add_argument("--out", type=Path, default=None,
-                   help="report folder (default ./reproduce-TASK); a rerun continues in it")
+                   help="report folder (default ./reproduce-TASK; created if missing, its parent directory must "
+                   "exist); a rerun continues in it")
     p.add_argument("--task", default=task or "throwing",
                    help="task (default %(default)s; synthetic: the numpy throwing stand-in, seconds)")
     p.add_argument("--seed", type=int, default=0, help="run seed (default 0)")
@@ -337,8 +342,9 @@ def add_reproduce_arguments(p, task: str | None = None) -> None:
 def run_reproduce(args) -> int:
     from kinpractice.experiments.latent_reproduction import SUMMARY_NAME, run_reproduction
 
-    if args.seed < 0:
-        raise ValueError(f"--seed must be a non-negative integer, got {args.seed}")
+    from kinpractice.commands._output import check_seed
+
+    check_seed(args.seed)
     out = args.out if args.out is not None else Path(f"reproduce-{args.task}")
     _check_out(out)
     backend = _backend(args)
@@ -347,13 +353,13 @@ def run_reproduce(args) -> int:
     def progress(stage, info):
         if args.quiet:
             return
-        from tqdm import tqdm
+        from kinpractice.progress import Progress
 
         if stage not in bar:
             for b in bar.values():
                 b.close()
             total = info.get("total") or info.get("n_iterations")
-            bar[stage] = tqdm(total=total, desc=stage, dynamic_ncols=True)
+            bar[stage] = Progress(total=total, desc=stage, unit="step")
         if stage == "learn" and info["iteration"] == 1:
             bar[stage].reset(total=info["n_iterations"])
             bar[stage].set_description(f"learn {info['space']}/{info['reward']}")
@@ -382,7 +388,7 @@ def run_reproduce(args) -> int:
         lo, hi = cov["outcome_min"], cov["outcome_max"]
         print("decoded movements' outcomes lie in " + ", ".join(f"[{a:.2f}, {b:.2f}]" for a, b in zip(lo, hi))
               + f" ({cov['failed']}/{cov['n']} failed)")
-    print(f"report: {out / SUMMARY_NAME}")
+    print(f"report: {out / 'report.html'}; summary: {out / SUMMARY_NAME}")
     return 0
 
 
