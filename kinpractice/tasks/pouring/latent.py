@@ -99,7 +99,7 @@ class JointDMPToolPath:
         if len(q) < self.samples + 1:
             q = np.concatenate([q, np.repeat(q[-1:], self.samples + 1 - len(q), axis=0)])
         # The vectorized product of the chain's joint transforms (one call for all samples).
-        from kinpractice.tasks.throwing.arm_path import fk_batch
+        from kinpractice.sim.kinematics import fk_batch
 
         return fk_batch(self._chain, q)
 

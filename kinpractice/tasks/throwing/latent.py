@@ -168,7 +168,8 @@ def arm_modes(task, theta0, tau_s: float) -> dict[str, np.ndarray]:
     if getattr(task, "name", None) != "throwing":
         raise ValueError(f"arm modes need the pybullet arm task 'throwing', not {getattr(task, 'name', task)!r}; "
                          "explore without the arm_modes option")
-    from kinpractice.tasks.throwing.arm_path import default_spoon_chain, fk_batch, plan_joint_path
+    from kinpractice.sim.kinematics import fk_batch
+    from kinpractice.tasks.throwing.arm_path import default_spoon_chain, plan_joint_path
     from kinpractice.tasks.throwing.task import DEMO_Q_START
 
     dmp = CartesianDMP.from_vector(np.asarray(theta0, dtype=float), tau_s, n_basis=N_BASIS)
