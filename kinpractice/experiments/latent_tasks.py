@@ -18,7 +18,32 @@ BUILTIN = {
     "synthetic": "kinpractice.tasks.throwing.latent:synthetic_latent_setup",
     "throwing_synthetic": "kinpractice.tasks.throwing.latent:synthetic_latent_setup",
     "pouring": "kinpractice.tasks.pouring.latent:pouring_latent_setup",
+    "reach3": "kinpractice.experiments.latent_tasks:reach3_latent_setup",
 }
+
+
+def reach3_latent_setup(task=None):
+    """The synthetic ``reach3`` task through the generic joint-DMP setup
+    (:func:`kinpractice.latent.joint_dmp.joint_dmp_latent_setup`): GPR start movements, the
+    task's reward, success at its practice threshold (R >= 0.85), the hand's path and pitch
+    for the study, the hand's distance from the target (metres) on the learning curves."""
+    import numpy as np
+
+    from kinpractice.experiments.synthetic import Reach3Experiment, planar_fk
+    from kinpractice.latent.joint_dmp import joint_dmp_latent_setup
+
+    spec = Reach3Experiment()
+    task = spec.make_task() if task is None else task
+
+    def hand_path(q):
+        hand = planar_fk(q)
+        half = 0.5 * hand[:, 3]
+        # The hand pitches about the y axis: q = (cos(p/2), 0, sin(p/2), 0).
+        return hand[:, :3], np.stack([np.cos(half), np.zeros_like(half), np.sin(half), np.zeros_like(half)], axis=1)
+
+    return joint_dmp_latent_setup(task, demonstrate=spec.demonstrate, demonstration_queries=spec.demonstration_queries(task),
+                                  success_reward=spec.search_config().threshold, tool_path=hand_path,
+                                  error=lambda meas: meas.get("distance_m"), error_name="hand distance", error_unit="m")
 
 
 def _registry():
