@@ -75,12 +75,12 @@ def one_seed(args, seed: int) -> dict:
 
 def cdmp_exploration(setup, name: str):
     """The parameter-space exploration of ``--cdmp-exploration``: ``collection`` (the task's default),
-    ``generic`` (its generic Gaussian, no named option), ``wide`` (the default's modes at twice their size)."""
+    ``generic`` (its generic Gaussian, no named option), ``wide`` (the arm modes, where offered, at twice their size)."""
     if name == "collection":
         return setup.exploration()
     if name == "generic":
         return setup.exploration(None)
-    base = setup.exploration()
+    base = setup.exploration("arm_modes" if "arm_modes" in setup.exploration_options else "default")
     return base.updated(modes={k: 2.0 * v for k, v in base.modes.items()})
 
 

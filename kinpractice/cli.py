@@ -51,7 +51,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     from kinpractice.commands._gui import apply_gui_options
     from kinpractice.progress import send_progress_to_stderr
-    from kinpractice.sim.world import close_gui
+    from kinpractice.sim.world import close_gui, set_default_gui
 
     send_progress_to_stderr()
     try:
@@ -62,6 +62,13 @@ def main(argv: list[str] | None = None) -> int:
         message = " ".join(str(exc).split())
         print(f"kinpractice {args.command}: error: {message}", file=sys.stderr)
         return 2
+    except RuntimeError as exc:
+        # Rollouts a cluster lost: one line, not a user mistake (exit 1); the run resumes when rerun.
+        backends = sys.modules.get("kinpractice.learn.backends")
+        if backends is None or not isinstance(exc, backends.BackendError):
+            raise
+        print(f"kinpractice {args.command}: error: {' '.join(str(exc).split())}", file=sys.stderr)
+        return 1
     except BrokenPipeError:
         # The reader of our output (e.g. `| head`) went away: not an error of ours.
         sys.stderr.close()
@@ -71,6 +78,7 @@ def main(argv: list[str] | None = None) -> int:
         return 130
     finally:
         close_gui()
+        set_default_gui(False)
     return int(result or 0)
 
 

@@ -311,8 +311,11 @@ def test_exploration_noise_columns_and_modes_need_a_task_that_offers_them():
         ExplorationConfig(decay=0.0).validate()
     with pytest.raises(ValueError, match="unknown exploration option"):
         setup.exploration("arm_modes")
-    # Per-task defaults: the pybullet task explores its arm modes by default, the stand-in does not.
-    assert TL.throwing_latent_setup(task=object()).exploration().modes
+    # Per-task defaults: the pybullet task explores generically (the arm modes are a named
+    # option), the stand-in too.
+    throwing = TL.throwing_latent_setup(task=object())
+    assert not throwing.exploration().modes
+    assert throwing.exploration("arm_modes").modes == {"shoulder_yaw": 0.08, "elbow_amplitude": 0.06}
     assert not setup.exploration().modes
     assert setup.exploration(sigma={"weights": None}).sigma["weights"] == 0.1
 
@@ -346,7 +349,7 @@ def test_arm_modes_turn_and_lengthen_the_real_throw():
     d_el, a_el = landing(theta0 + 0.1 * modes["elbow_amplitude"])
     assert 0.1 < a_yaw - a0 < 0.4
     assert 0.08 < d_el - d0 < 0.32
-    M = setup.noise_matrix(theta0, TL.throw_layout(tau), setup.exploration())
+    M = setup.noise_matrix(theta0, TL.throw_layout(tau), setup.exploration("arm_modes"))
     assert M.shape == (164, 166)
 
 

@@ -56,13 +56,13 @@ def output_file(path: str | os.PathLike, option: str = "--out", *, suffix: str |
         raise ValueError(f"{option} {p} is a directory; expected a file name")
     if must_exist and not p.exists():
         raise FileNotFoundError(f"{option} {p} does not exist")
-    _parent_ready(p, option, "output files go into existing directorys")
+    _parent_ready(p, option, "output files go into existing directories")
     if p.exists() and not os.access(p, os.W_OK):
         raise PermissionError(f"{option} {p} is not writable")
     return p
 
 
-def output_folder(path: str | os.PathLike, option: str = "--out", *, empty: bool = False) -> Path:
+def output_directory(path: str | os.PathLike, option: str = "--out", *, empty: bool = False) -> Path:
     """Check an output directory before any work: it is a directory or missing, and its parent exists.
 
     The directory itself is not created here (the command creates it when it

@@ -59,7 +59,7 @@ def _add_backend(p) -> None:
 
 def _add_exploration(p) -> None:
     p.add_argument("--exploration", default="default", metavar="OPTION",
-                   help="named exploration option of the task (throwing: arm_modes, its default, or generic: "
+                   help="named exploration option of the task (throwing: arm_modes; generic: "
                    "Gaussian noise over the whole vector)")
     p.add_argument("--sigma-weights", type=float, default=None,
                    help="weight exploration, fraction of each DMP dimension's largest weight (default: the task's)")
@@ -102,9 +102,9 @@ def _check_db_path(path: Path) -> None:
 
 
 def _check_out(path: Path) -> None:
-    from kinpractice.commands._output import output_folder
+    from kinpractice.commands._output import output_directory
 
-    output_folder(path, "--out")
+    output_directory(path, "--out")
 
 
 # ------------------------------------------------------------------------- collect

@@ -17,13 +17,11 @@ Seeds: target ``j`` is drawn from ``rollout_seed(seed, 1, j)``, its learner's
 exploration noise from ``rollout_seed(seed, 2, j)``, and roll-out k's task seed
 is ``rollout_seed(seed, 3, j, k)``.
 
-The throwing collection explores by default along two arm modes (shoulder yaw,
-elbow amplitude) with little generic weight noise (the task's
-``default_exploration_option``), because generic noise of 0.03 made 65 % of the
-kinematic arm's throws fail and left a database in which PCA's first 4
-components held 27 % of the variance; with the arm modes, 0.7 % of the 900
-collected throws fail, 41 of 48 targets are hit, and the first 2 principal
-components hold 84 % (seed 0). The price: the structure the autoencoder finds
+Each task's setup names its exploration defaults. The throwing collection explores with
+generic Gaussian noise over the whole throw vector (with the arm in the physics, 1.3 % of
+the throws fail); the two hand-designed arm modes (shoulder yaw, elbow amplitude) remain the
+named option ``arm_modes`` (``--exploration arm_modes``), under which every stored throw is
+the start throw plus a combination of two directions, so the structure an autoencoder finds
 is largely the structure this exploration put into the database.
 """
 

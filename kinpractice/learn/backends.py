@@ -33,6 +33,14 @@ Ray
   RayBackends open at the same time and shut down (or, for a cluster,
   disconnected from) when the last of them closes.
 
+Faults: a rollout whose Ray worker or node dies is run again elsewhere (up
+to :data:`RAY_MAX_RETRIES` times; rollouts are deterministic in their job,
+so the outcome is the same); past that, :class:`BackendError` says so in one
+line and nothing of the batch is stored, so rerunning the command resumes.
+Worker processes end with the run: pool workers when their parent process
+dies (SIGKILL included) or on Ctrl-C, Ray workers when their node's raylet
+dies (with a local instance, together with the driver).
+
 The task goes into Ray's object store once per ``map_execute`` call, not
 once per rollout. Outcomes are bit-identical to ``SerialBackend``'s for the
 same jobs, as for the process pool; ``tests/test_backends_ray.py`` checks it
@@ -59,6 +67,7 @@ from typing import Any, Sequence
 import numpy as np
 
 __all__ = [
+    "BackendError",
     "SerialBackend",
     "ProcessPoolBackend",
     "RayBackend",
@@ -66,6 +75,11 @@ __all__ = [
     "rollout_seed",
     "BACKENDS",
 ]
+
+
+class BackendError(RuntimeError):
+    """The backend lost rollouts (a cluster that went away); the command line prints it as one line, exit 1."""
+
 
 #: Names accepted by :func:`make_backend`.
 BACKENDS = ("serial", "process", "ray")
@@ -377,9 +391,25 @@ class RayBackend:
         remote = self._connect()
         task_ref = self._ray.put(task)
         refs = [remote.remote(task_ref, *job) for job in checked]
+        errors = self._ray.exceptions
+        try:
+            outcomes = self._ray.get(refs)
+        except errors.RayTaskError:  # the task raised: its own exception, not the cluster's
+            raise
+        except errors.RayError as exc:
+            for ref in refs:  # what is still queued or running would only keep CPUs busy
+                try:
+                    self._ray.cancel(ref, force=True)
+                except (errors.RayError, ValueError, TypeError):
+                    pass
+            message = " ".join(str(exc).split())[:200]
+            raise BackendError(
+                f"the Ray cluster lost rollouts of this batch even after {RAY_MAX_RETRIES} retries "
+                f"({type(exc).__name__}: {message}); the batch was not stored: rerun the same command to resume"
+            ) from None
         # deepcopy turns Ray's read-only zero-copy numpy arrays into ordinary
         # ones, so callers may modify outcomes as with the other backends.
-        return [copy.deepcopy(out) for out in self._ray.get(refs)]
+        return [copy.deepcopy(out) for out in outcomes]
 
     def _release(self, shutdown: bool) -> None:
         if self._counted and _RAY_STARTED["key"] == self._key:

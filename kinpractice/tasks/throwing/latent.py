@@ -38,21 +38,19 @@ N_BASIS = 25
 
 #: Generic Gaussian exploration over the whole throw vector (weights as a fraction of each CDMP
 #: dimension's largest |weight|; goal pose in metres / radians; the start pose stays where the
-#: arm stands). On the kinematic arm, noise of this size makes 39 of 60 throws fail (32 by the
-#: wrist's velocity limit, 7 by the IK): the demonstrated throw drives the wrist at 82 % of its
-#: 1.76 rad/s limit and starts 2 cm from the edge of the IK's reach.
-EXPLORATION_DEFAULTS = ExplorationConfig(sigma={"weights": 0.03, "goal_position": 0.01, "goal_orientation": 0.02})
-#: Named alternatives over the defaults. ``arm_modes``: the arm's two modes (0.08 rad of
-#: shoulder yaw turns the landing by 0.06-0.16 rad, 0.06 of elbow amplitude moves it by ~0.1 m)
-#: plus weight noise small enough (0.005) to fail almost never: 0 of 200 throws failed and PoWER
-#: hit 10 of 10 targets of the default box within 20 throws; in the full collection (seed 0,
-#: 900 throws) 6 failed and 41 of 48 targets were hit.
+#: arm stands). With the arm in the physics, 0.01 / 1 mm / 2 mrad make 1.3 % of the throws fail
+#: and move the landing by 0.43 m on average (scenarios/throw_exploration_room.py, 3 x 100 throws).
+EXPLORATION_DEFAULTS = ExplorationConfig(sigma={"weights": 0.01, "goal_position": 0.001,
+                                                "goal_orientation": 0.002})
+#: Named alternatives over the defaults. ``arm_modes``: the arm's two modes (on the kinematic arm,
+#: 0.08 rad of shoulder yaw turned the landing by 0.06-0.16 rad, 0.06 of elbow amplitude moved it
+#: by ~0.1 m) plus weight noise of 0.005.
 EXPLORATION_OPTIONS = {
     "arm_modes": {"sigma": {"weights": 0.005, "goal_position": 0.0, "goal_orientation": 0.0},
                   "modes": {"shoulder_yaw": 0.08, "elbow_amplitude": 0.06}},
 }
 #: The option the pybullet throwing experiment explores with unless told otherwise (None: the defaults).
-DEFAULT_OPTION = "arm_modes"
+DEFAULT_OPTION = None
 #: The numpy stand-in has no arm, no limits and moves less per unit noise.
 SYNTHETIC_EXPLORATION = ExplorationConfig(sigma={"weights": 0.1, "goal_position": 0.01, "goal_orientation": 0.02})
 

@@ -1,8 +1,11 @@
-"""One throw in a fresh (or reset) pybullet world: spoon on its holder, ball, basket, floor.
+"""One throw in a fresh (or reset) pybullet world: the arm holding the spoon, ball, basket, floor.
 
-:func:`simulate_throw` drives the spoon frame along a given tool path
-(positions in metres, unit quaternions (w, x, y, z), one sample per simulation
-step), lets the ball fly, and measures release and landing:
+:func:`simulate_throw` drives the spoon along a planned path (positions in
+metres, unit quaternions (w, x, y, z), one sample per simulation step): with a
+joint path, the Talos arm holding the spoon is a body of the world and its
+position controller follows the joints (:mod:`.arm_body`; every throw of the
+task); without one, the spoon alone on its holder follows the tool path
+(:mod:`.spoon`). It lets the ball fly and measures release and landing:
 
 - *Settling*: before the motion the spoon holds the start pose for
   ``settle_s`` with the hinge critically damped, so the ball comes to rest in
@@ -18,7 +21,8 @@ step), lets the ball fly, and measures release and landing:
   (nothing after landing is measured), so floor and basket need no contact
   dynamics and are pybullet bodies only in pictures (``with_surface_bodies``).
 - *Free flight*: once the ball has left the spoon for good (its drag-free
-  parabola stays clear of the spoon's path), pybullet would step a lone free
+  parabola stays clear of the spoon's path and, with the arm, of the arm's links
+  in the pose it holds after its motion), pybullet would step a lone free
   body, the semi-implicit Euler recurrence ``v_i = v_{i-1} + g dt``,
   ``x_i = x_{i-1} + v_i dt``; a throw without pictures integrates that
   recurrence in numpy instead (the same to rounding, 1e-15 m; tested against
@@ -220,8 +224,8 @@ def _arm_tracking(rec: ThrowRecord, states, arm_q, positions_m, effort_limits, n
     """
     from kinpractice.tasks.throwing.arm_path import default_spoon_chain, fk_batch, spoon_chain
 
-    q = np.array([[st[0] for st in row] for row in states], dtype=float)
-    tau = np.array([[st[3] for st in row] for row in states], dtype=float)
+    q = np.array([[st[0] for st in row[:7]] for row in states], dtype=float)
+    tau = np.array([[st[3] for st in row[:7]] for row in states], dtype=float)
     m = q.shape[0]
     q_des = np.concatenate([np.broadcast_to(arm_q[0], (n_settle, 7)), arm_q[1:]])[:m]
     p_des = np.concatenate([np.broadcast_to(positions_m[0], (n_settle, 3)), positions_m[1:]])[:m]
@@ -413,6 +417,10 @@ def simulate_throw(
         drive_q, drive_qd = arm_q, arm_qd
         get_states = pb.getJointStates
         arm_states = []
+        # One read per step: the arm's joints and the hinge after the step, which is the
+        # hinge state the next step's spring torque needs (the same numbers a read before it gives).
+        read_joints = list(holder_joints) + ([hinge_joint] if s.elastic else [])
+        state = get_states(sid, read_joints, cid)
     else:
         holder_joints, position_control = HOLDER_JOINTS, spoon.position_control
         forces, kp, kd = spoon.motor_forces, spoon.motor_position_gains, spoon.motor_velocity_gains
@@ -431,11 +439,12 @@ def simulate_throw(
     n_settle = int(round(scene.settle_s / dt))
     for _ in range(n_settle):
         if elastic:
-            phi, dphi = get_joint(sid, hinge_joint, cid)[:2]
+            phi, dphi = state[7][:2] if by_arm else get_joint(sid, hinge_joint, cid)[:2]
             set_motor(sid, hinge_joint, torque, force=-k * (phi - phi0) - c_settle * dphi, physicsClientId=cid)
         step(cid)
         if by_arm:
-            arm_states.append(get_states(sid, holder_joints, cid))
+            state = get_states(sid, read_joints, cid)
+            arm_states.append(state)
     n_motion = positions_m.shape[0]
     half = 0.5 * s.handle_length_m
     n_max = n_motion + int(round(scene.max_flight_s / dt))
@@ -517,14 +526,16 @@ def simulate_throw(
             tracking = float(np.linalg.norm(spoon.tool_pose()[0] - positions_m[i]))
         if elastic:
             # The hinge spring-damper of Spoon.apply_spring, inlined.
-            phi, dphi = get_joint(sid, hinge_joint, cid)[:2]
+            phi, dphi = state[7][:2] if by_arm else get_joint(sid, hinge_joint, cid)[:2]
             set_motor(sid, hinge_joint, torque, force=-k * (phi - phi0) - c_hinge * dphi, physicsClientId=cid)
             hinge.append(phi)
         else:
             hinge.append(0.0)
         step(cid)
-        if by_arm and i + 1 < n_motion:
-            arm_states.append(get_states(sid, holder_joints, cid))
+        if by_arm:
+            state = get_states(sid, read_joints, cid)
+            if i + 1 < n_motion:
+                arm_states.append(state)
         p = get_pose(ball, cid)[0]
         ball_p.append(p)
         ball_v.append(get_vel(ball, cid)[0])
