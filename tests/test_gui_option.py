@@ -99,13 +99,18 @@ def test_record_throwing_with_gui_under_xvfb_gives_the_same_demonstration(xvfb_d
 
     env = {**os.environ, "DISPLAY": xvfb_display}
     gui_db, direct_db = tmp_path / "gui.db", tmp_path / "direct.db"
+    queries = tmp_path / "q.json"
+    # One demonstration, where the teacher's flick lands within a centimetre without aiming
+    # (about 0.61 m, -0.06 rad), so it is one guiding and one throw in the GUI.
+    queries.write_text("[[0.6, -0.05]]")
     t0 = time.monotonic()
-    run = subprocess.run([sys.executable, "-m", "kinpractice.cli", "record", "throwing", "--out", str(gui_db), "--gui"],
+    run = subprocess.run([sys.executable, "-m", "kinpractice.cli", "record", "throwing", "--out", str(gui_db),
+                          "--queries", str(queries), "--gui"],
                          env=env, capture_output=True, text=True, timeout=300, cwd=Path(__file__).resolve().parents[1])
     gui_s = time.monotonic() - t0
     assert run.returncode == 0, run.stderr[-2000:]
-    assert "recorded throwing demonstration" in run.stdout
-    assert main(["record", "throwing", "--out", str(direct_db)]) == 0
+    assert "recorded 1 throwing demonstrations" in run.stdout
+    assert main(["record", "throwing", "--out", str(direct_db), "--queries", str(queries)]) == 0
     with KnowledgeBase(gui_db) as a, KnowledgeBase(direct_db) as b:
         (ma,), (mb,) = a.movements("throwing"), b.movements("throwing")
     np.testing.assert_array_equal(ma.parameters, mb.parameters)

@@ -1,4 +1,4 @@
-"""``kinpractice evaluate TASK``: generalization alone (no learning) at test queries (seed A, Fig. 5)."""
+"""``kinpractice evaluate TASK``: generalization alone (no learning) at test queries (the structured-exploration paper, Fig. 5)."""
 
 from __future__ import annotations
 
@@ -6,8 +6,8 @@ import argparse
 import json
 from pathlib import Path
 
+from kinpractice.commands._tasks import add_backend_options, add_task_argument, check_workers, spec_of
 from kinpractice.commands.practice import add_sensor_option
-from kinpractice.experiments import EXPERIMENTS
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -16,25 +16,22 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="execute the generalized movement G(q) at test queries and report reward and task errors",
         description="Fit the generalizer to the database and execute G(q) once at every test query, "
         "without any learning. By default the test queries lie between the training queries "
-        "(seed A, Fig. 5).",
+        "(the structured-exploration paper, Fig. 5).",
     )
-    parser.add_argument("task", choices=sorted(EXPERIMENTS), help="task to evaluate")
+    add_task_argument(parser, "evaluate")
     parser.add_argument("--db", type=Path, required=True, help="knowledge database (read only)")
     parser.add_argument("--queries", type=Path, default=None, metavar="FILE",
                         help="JSON list of test queries, e.g. [[x, y, v], ...] in the task's units")
     parser.add_argument("--quick", action="store_true", help="fewer default test queries")
     parser.add_argument("--method", choices=("gpr", "lwr"), default="gpr", help="generalization method (default gpr)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the rollouts (default 0)")
-    parser.add_argument("--backend", choices=("serial", "process", "ray"), default="process",
-                        help="where rollouts run (default: process)")
-    parser.add_argument("--workers", type=int, default=None, help="worker processes (default: all cores)")
+    add_backend_options(parser)
     parser.add_argument("--json", action="store_true", help="print the result as JSON")
     add_sensor_option(parser)
     parser.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    from kinpractice.experiments import get_experiment
     from kinpractice.experiments.console import stdout_to_stderr
     from kinpractice.experiments.evaluation import evaluate_generalization, load_queries_file, make_generalizer
     from kinpractice.knowledge import KnowledgeBase
@@ -42,12 +39,13 @@ def run(args: argparse.Namespace) -> int:
 
     from kinpractice.commands.practice import apply_sensor_option
 
-    experiment = get_experiment(args.task)
+    experiment = spec_of(args)
     apply_sensor_option(experiment, args)
-    if args.workers is not None and args.workers < 1:
-        raise ValueError(f"--workers must be a positive integer, got {args.workers}")
+    check_workers(args)
     task = experiment.make_task()
-    queries = load_queries_file(args.queries, task.query_space) if args.queries is not None else None
+    queries = None
+    if args.queries is not None:
+        queries = load_queries_file(args.queries, task.query_space, check=getattr(task, "check_query", None))
     with KnowledgeBase(args.db, readonly=True) as kb:
         generalizer = fit_generalizer(make_generalizer(args.method), kb, task.name)
         n_examples = int(generalizer.queries_.shape[0])
@@ -70,9 +68,10 @@ def run(args: argparse.Namespace) -> int:
 def format_evaluation(report: dict, query_space) -> str:
     """A small table: one line per query, then the means."""
     metric_names = [k for k in report["mean"] if k != "reward"]
-    units = report["units"]
+    # Dimensionless quantities (the reward, a hit count) carry no unit word.
+    units = {k: ("" if u == "1" else u) for k, u in report["units"].items()}
     head = [f"{n} ({u})" for n, u in zip(query_space.names, query_space.units)] + ["R"] + [
-        f"{k} ({units.get(k, '')})" for k in metric_names]
+        f"{k} ({units[k]})" if units.get(k) else k for k in metric_names]
     lines = [f"{report['task']}: generalization ({report['method']}, {report['examples']} examples) at "
              f"{report['rollouts']} test queries", "  " + "  ".join(f"{h:>14}" for h in head)]
 

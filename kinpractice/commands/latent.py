@@ -17,7 +17,7 @@ import argparse
 import json
 from pathlib import Path
 
-__all__ = ["register", "add_step_parsers", "add_reproduce_arguments", "run_reproduce", "REPRODUCTIONS"]
+__all__ = ["register", "add_step_parsers", "add_reproduce_arguments", "run_reproduce"]
 
 
 def _ints(text: str) -> list[int]:
@@ -390,24 +390,3 @@ def run_reproduce(args) -> int:
               + f" ({cov['failed']}/{cov['n']} failed)")
     print(f"report: {out / 'report.html'}; summary: {out / SUMMARY_NAME}")
     return 0
-
-
-def _reproductions():
-    from kinpractice.experiments.reproduction import Reproduction
-
-    return [Reproduction(
-        name="throwing",
-        help="the autoencoder paper end to end: roll-out database, autoencoder study (Fig. 3), latent vs CDMP "
-        "PoWER (Figs. 4-5)",
-        add_arguments=add_reproduce_arguments,
-        run=run_reproduce,
-        description="The autoencoder paper end to end into --out: collect PoWER roll-outs into rollouts.db, study "
-        "the autoencoder against database and latent size (with PCA), train the L=4 model on 200 throws, compare "
-        "PoWER in latent and CDMP space for the exact, unsigned and signed rewards; writes summary.json and "
-        "figures. Resumable: rerun the same command and the folder's database, model, study and finished cases "
-        "are reused.",
-    )]
-
-
-#: ``kinpractice reproduce NAME`` subcommands of the latent pipeline.
-REPRODUCTIONS = _reproductions()

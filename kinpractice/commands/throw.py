@@ -23,3 +23,7 @@ def register(subparsers) -> None:
         parser.add_argument("--task", choices=("throwing", "synthetic"), default="throwing",
                             help="throwing: the pybullet Talos arm with the elastic spoon (default); "
                             "synthetic: the numpy ballistic stand-in (seconds)")
+
+
+# ``kinpractice reproduce throwing`` (commands/reproduce.py) takes its options and runner from here.
+from kinpractice.commands.latent import add_reproduce_arguments, run_reproduce  # noqa: E402,F401

@@ -91,34 +91,3 @@ def render_throw(task, movement, query, out_path, seed: int = 0, fps: float = 20
     if rec.landed:
         out.update(landing_x=float(rec.landing_centre_m[0]), landing_y=float(rec.landing_centre_m[1]))
     return out
-
-
-def _run_render(args) -> int:
-    from kinpractice.tasks.throwing import ThrowingTask
-
-    if not str(args.out).lower().endswith(".gif"):
-        raise ValueError(f"--out must name a .gif file, got {args.out!r}")
-    if not (16 <= args.width <= 4096 and 16 <= args.height <= 4096):
-        raise ValueError(f"--width and --height must be 16..4096 pixels, got {args.width}x{args.height}")
-    if not (0 < args.fps <= 50):
-        raise ValueError(f"--fps must be in (0, 50], got {args.fps}")
-    task = ThrowingTask()
-    demo = task.demonstrate(seed=args.seed)
-    query = task.query_space.denormalize(np.full(task.query_space.dim, 0.5))
-    info = render_throw(task, demo.dmp, query, args.out, seed=args.seed, fps=args.fps, width=args.width,
-                        height=args.height)
-    where = f"landed at ({info['landing_x']:.3f}, {info['landing_y']:.3f}) m" if info["landed"] else info["failure"]
-    print(f"wrote {args.out}: {info['frames']} frames; {where}")
-    return 0
-
-
-def register_render(subparsers) -> str:
-    """Add ``render throwing`` (the extension point of :mod:`kinpractice.commands.render`); returns the task name."""
-    p = subparsers.add_parser("throwing", help="animated GIF of the teacher's throw at the middle of the query space")
-    p.add_argument("--out", required=True, help="output .gif file")
-    p.add_argument("--seed", type=int, default=0, help="seed of the demonstration (default 0)")
-    p.add_argument("--fps", type=float, default=20.0, help="frames per second of the GIF (default 20)")
-    p.add_argument("--width", type=int, default=640, help="image width in pixels (default 640)")
-    p.add_argument("--height", type=int, default=480, help="image height in pixels (default 480)")
-    p.set_defaults(func=_run_render)
-    return "throwing"
