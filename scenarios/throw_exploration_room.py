@@ -3,7 +3,8 @@
 PoWER's generic Gaussian exploration in CDMP space perturbs the whole 164-vector
 of the autoencoder paper's eq. 11: the weights of all six Cartesian DMP
 dimensions (noise correlated along the basis functions,
-:func:`kinpractice.experiments.throwing.exploration_matrix`), the start pose
+:func:`kinpractice.latent.setup.exploration_matrix` over
+:func:`kinpractice.tasks.throwing.latent.throw_blocks`), the start pose
 and the goal pose. For each exploration step (``--sigma-weights``, with the
 pose noises scaled along), ``--throws`` perturbed demonstrations are thrown per
 seed (``--seeds``), with the arm in the physics. Reported per step and seed:
@@ -27,8 +28,8 @@ import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), os.pardir))
 
-from kinpractice.experiments.throwing import exploration_matrix  # noqa: E402
-from kinpractice.primitives import cartesian_vector_layout  # noqa: E402
+from kinpractice.latent.setup import ExplorationConfig, exploration_matrix  # noqa: E402
+from kinpractice.tasks.throwing.latent import throw_blocks, throw_layout  # noqa: E402
 from kinpractice.tasks.throwing import ThrowingTask  # noqa: E402
 
 
@@ -42,14 +43,11 @@ def _reason(failure: str) -> str:
 
 def generic_noise(theta0, sigma_weights: float, sigma_pose_m: float, sigma_pose_rad: float,
                   smoothness: float = 3.0) -> np.ndarray:
-    """M (164, 164): the weights' and goal's noise of ``exploration_matrix`` plus the start pose's."""
-    m = exploration_matrix(theta0, sigma_weights, sigma_pose_m, sigma_pose_rad, smoothness)
-    lay = cartesian_vector_layout(25)
-    idx_p = np.arange(164)[lay["p0"]]
-    idx_o = np.arange(164)[lay["q0"]]
-    m[idx_p, idx_p] = sigma_pose_m
-    m[idx_o, idx_o] = 0.5 * sigma_pose_rad
-    return m
+    """M (164, 164): generic noise on the weights, the goal pose and the start pose."""
+    config = ExplorationConfig(sigma={"weights": sigma_weights, "goal_position": sigma_pose_m,
+                                      "goal_orientation": sigma_pose_rad, "start_position": sigma_pose_m,
+                                      "start_orientation": sigma_pose_rad}, smoothness=smoothness)
+    return exploration_matrix(theta0, throw_blocks(theta0, throw_layout(1.0)), config)
 
 
 def measure(task, theta0, tau, query, m, throws: int, seed: int) -> dict:

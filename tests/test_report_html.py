@@ -87,7 +87,7 @@ def test_comparison_rows_mark_better_and_worse():
 def test_throwing_report_compares_latent_and_cdmp(tmp_path):
     case = {"runs": 2, "runs_with_hit": 2, "mean_throws_to_first_hit": 3.5, "std_throws_to_first_hit": 0.5,
             "max_throws_to_first_hit": 4, "mean_throws_to_first_hit_misses_as_budget_plus_1": 3.5,
-            "initial_error_m": 0.4321, "final_error_m": 0.0123, "best_error_m": 0.0101, "failed_throws": 0,
+            "initial_error": 0.4321, "final_error": 0.0123, "best_error": 0.0101, "error_unit": "m", "failed_throws": 0,
             "n_iterations": 10}
     summary = {
         "task": "throwing", "seeds": {"collection": 0, "learning": 0},
@@ -103,6 +103,7 @@ def test_throwing_report_compares_latent_and_cdmp(tmp_path):
     text = write_report(summary, summary["figures"], tmp_path / "report.html").read_text(encoding="utf-8")
     assert not re.search(r"https?://", text)
     assert "3.5 (CDMP space: 7.25)" in text and "latent space converges faster" in text
+    assert ">0.4321<" in text  # the learning table shows the initial error
     assert base64.b64encode((tmp_path / "fig4.png").read_bytes()).decode("ascii") in text
 
 

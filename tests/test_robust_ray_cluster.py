@@ -131,15 +131,17 @@ def test_practice_survives_a_lost_node(tmp_path, cluster):
 
 
 def test_throw_collect_survives_a_lost_node(tmp_path, cluster):
-    from kinpractice.experiments.throwing import CollectConfig, collect_rollouts, make_task
+    from kinpractice.experiments.latent_collect import CollectConfig, collect_rollouts
+    from kinpractice.tasks.throwing.latent import synthetic_latent_setup
+    from kinpractice.tasks.throwing.synthetic import SyntheticThrowingTask
 
-    task = make_task("synthetic")
-    config = CollectConfig.for_task("synthetic", seed=3, iterations_per_target=3, batch_targets=4)
+    task = SyntheticThrowingTask()
+    config = CollectConfig(seed=3, iterations_per_target=3, batch_targets=4)
     serial, lost = tmp_path / "serial.db", tmp_path / "lost.db"
     backend, node_id = _killing_backend(cluster, at=2)
     for path, run_backend, run_task in ((serial, SerialBackend(), task), (lost, backend, _SlowOnNode(task, node_id))):
         with KnowledgeBase(path, create=True) as kb:
-            result = collect_rollouts(run_task, kb, 12, config, backend=run_backend)
+            result = collect_rollouts(synthetic_latent_setup(run_task), kb, 12, config, backend=run_backend)
         assert result["done"] == 12
     assert backend._ray.killed and backend._ray.gets == 3
     backend.close()

@@ -13,8 +13,15 @@ The structured-exploration paper (record, evaluate, practise, reproduce):
 - :mod:`~kinpractice.experiments.pipeline` -- the paper's experiment end to end into a report folder.
 - :mod:`~kinpractice.experiments.figures` -- its Figs. 3-6 (matplotlib figures, PNG).
 
-The autoencoder paper (collect roll-outs, study the autoencoder, learn in latent
-space): the ``throwing*`` modules.
+The autoencoder paper's pipeline, on any task with a
+:class:`~kinpractice.latent.setup.LatentSetup` (its spec's ``latent_setup``;
+:mod:`~kinpractice.experiments.latent_tasks` finds it by task name):
+
+- :mod:`~kinpractice.experiments.latent_collect` -- the roll-out database (PoWER at many targets);
+- :mod:`~kinpractice.experiments.latent_study` -- Fig. 3, the comparison autoencoder;
+- :mod:`~kinpractice.experiments.latent_learn` -- Figs. 4-5, latent versus parameter space;
+- :mod:`~kinpractice.experiments.latent_figures` -- their figures;
+- :mod:`~kinpractice.experiments.latent_reproduction` -- all of it into a report folder.
 
 Shared: :mod:`~kinpractice.experiments.console` keeps pybullet's C-level prints
 off stdout. :mod:`~kinpractice.experiments.base`, ``pouring`` and ``synthetic``

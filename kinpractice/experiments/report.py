@@ -142,8 +142,8 @@ def _learning_table(summary: Mapping[str, Any]) -> str:
     if not isinstance(learning, Mapping) or not learning:
         return ""
     cols = ("runs", "runs_with_hit", "mean_throws_to_first_hit", "std_throws_to_first_hit",
-            "mean_throws_to_first_hit_misses_as_budget_plus_1", "initial_error_m", "final_error_m", "best_error_m",
-            "failed_throws")
+            "mean_throws_to_first_hit_misses_as_budget_plus_1", "initial_error", "final_error", "best_error",
+            "error_unit", "failed_throws")
     out = ["<h3>Learning per space and reward</h3>", "<table><tr><th>space</th><th>reward</th>"]
     out += [f"<th>{html.escape(c.replace('_', ' '))}</th>" for c in cols]
     out.append("</tr>")

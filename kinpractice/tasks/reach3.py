@@ -136,6 +136,34 @@ class Reach3Spec(TaskSpec):
 
         return StructuredSearchConfig(**{"threshold": 0.85, **overrides})
 
+    def latent_setup(self, task):
+        """The autoencoder paper's pipeline on ``reach3`` (:func:`reach3_latent_setup`)."""
+        return reach3_latent_setup(task)
+
+
+def reach3_latent_setup(task=None):
+    """``reach3`` through the generic joint-DMP setup (:func:`kinpractice.latent.joint_dmp.joint_dmp_latent_setup`):
+    GPR start movements, the task's reward, success at its practice threshold (R >= 0.85), the
+    hand's path and pitch for the study, the hand's distance from the target (metres) on the
+    learning curves."""
+    from kinpractice.latent.joint_dmp import joint_dmp_latent_setup
+
+    spec = Reach3Spec()
+    task = spec.make_task() if task is None else task
+
+    def hand_path(q):
+        hand = planar_fk(q)
+        half = 0.5 * hand[:, 3]
+        # The hand pitches about the y axis: q = (cos(p/2), 0, sin(p/2), 0).
+        zero = np.zeros_like(half)
+        return hand[:, :3], np.stack([np.cos(half), zero, np.sin(half), zero], axis=1)
+
+    return joint_dmp_latent_setup(task, demonstrate=spec.demonstrate,
+                                  demonstration_queries=spec.demonstration_queries(task),
+                                  success_reward=spec.search_config().threshold, tool_path=hand_path,
+                                  error=lambda meas: meas.get("distance_m"), error_name="hand distance",
+                                  error_unit="m")
+
 
 #: The name the experiments knew this class by.
 Reach3Experiment = Reach3Spec

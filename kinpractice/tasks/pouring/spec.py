@@ -125,6 +125,12 @@ class PouringSpec(TaskSpec):
         return {"frames": info["frames"], "before_practice_l": info["before"]["glass_l"],
                 "after_practice_l": info["after"]["glass_l"], "target_l": TARGET_L}
 
+    def latent_setup(self, task):
+        """The autoencoder paper's pipeline on pouring (:func:`kinpractice.tasks.pouring.latent.pouring_latent_setup`)."""
+        from kinpractice.tasks.pouring.latent import pouring_latent_setup
+
+        return pouring_latent_setup(task)
+
 
 #: The name the experiments knew this class by.
 PouringExperiment = PouringSpec

@@ -250,6 +250,14 @@ class ThrowingSpec(TaskSpec):
 
         return np.asarray(fk_batch(default_spoon_chain(), np.asarray(q, dtype=float))[0])
 
+    def latent_setup(self, task):
+        """The autoencoder paper's pipeline runs on the pybullet throw of Cartesian DMPs
+        (:func:`kinpractice.tasks.throwing.latent.throwing_latent_setup`), not on the joint-space
+        task the structured-exploration practice uses, so ``task`` is not used."""
+        from kinpractice.tasks.throwing.latent import throwing_latent_setup
+
+        return throwing_latent_setup()
+
     def search_config(self, **overrides):
         """Threshold: the exact reward ``exp(-e / 0.5 m)`` of a landing the teacher's :data:`AIM_TOLERANCE_M` away.
 
