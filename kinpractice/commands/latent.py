@@ -195,6 +195,10 @@ def run_learn(args) -> int:
         if getattr(args, name) < 1:
             raise ValueError(f"--{name.replace('_', '-')} must be a positive integer, got {getattr(args, name)}")
     _check_out(args.out)
+    if args.model is not None:
+        from kinpractice.latent import Autoencoder
+
+        Autoencoder.load(args.model)  # a corrupt or foreign file is reported before the database is read
     if not args.db.exists():
         raise FileNotFoundError(f"--db {args.db} does not exist")
     with KnowledgeBase(args.db, readonly=True) as kb:
