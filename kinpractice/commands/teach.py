@@ -34,7 +34,8 @@ def _run(args) -> int:
 
     if args.task == "pouring":
         from kinpractice.tasks.pouring.by_hand import PouringTeachingScene as Scene
-        from kinpractice.tasks.pouring.task import PouringTask, parse_query
+        from kinpractice.commands._tasks import parse_query
+        from kinpractice.tasks.pouring.task import PouringTask
 
         task = PouringTask()
         query = parse_query(args.query, task)
