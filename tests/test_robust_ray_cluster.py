@@ -119,7 +119,8 @@ def test_practice_survives_a_lost_node(tmp_path, cluster):
     serial, lost = tmp_path / "serial.db", tmp_path / "lost.db"
     serial.write_bytes(demos.read_bytes())
     lost.write_bytes(demos.read_bytes())
-    cfg = exp.search_config(max_executions=20)
+    # The shortcut acceptance lets a 20-execution budget add movements, which is what this test needs to compare.
+    cfg = exp.search_config(max_executions=20, acceptance="any-rollout")
     backend, node_id = _killing_backend(cluster, at=3)
     for path, run_backend, run_task in ((serial, SerialBackend(), task), (lost, backend, _SlowOnNode(task, node_id))):
         with KnowledgeBase(path) as kb:
