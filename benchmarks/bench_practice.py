@@ -1,18 +1,18 @@
-"""Seed A's learning efficiency: structured practice vs two baselines, on the same queries and seeds; prints JSON.
+"""The structured-exploration paper's learning efficiency: structured practice vs two baselines, on the same queries and seeds; prints JSON.
 
 For every seed:
 
 1. a knowledge database with the teacher's demonstrations (recorded once, seed 0, shared by all
    seeds; or copied from ``--demos``);
 2. generalization alone at the in-between test queries (Fig. 5) with the demonstrations only;
-3. the expansion by ``--add`` practised movements (seed A, section III; ``expand_database``):
+3. the expansion by ``--add`` practised movements (structured-exploration paper, section III; ``expand_database``):
    executions per accepted movement, and the accepted movements' RMS joint distance to the
    reference ``G(q)`` of the demonstrations (how similar they stay to what was taught);
 4. generalization again at the same test queries;
 5. at the first ``--search-queries`` design points of this seed, three searches, all started from
    ``G(q)`` of the demonstrations-only database, with the same budget and threshold:
 
-   - ``structured``: seed A's structured search (query + goal + duration by PoWER, weights by
+   - ``structured``: the structured-exploration paper's structured search (query + goal + duration by PoWER, weights by
      PI^2 with the immediate cost of eq. 6);
    - ``power_pi2_full``: baseline (a), the same PoWER + PI^2 without query-point exploration
      (``query_noise = 0``) and without the reference term of eq. 6 (``kappa = 0``), exploring
@@ -28,7 +28,7 @@ For every seed:
    budget; ``executions_successful`` averages only the successes), the RMS distance to ``G(q)``
    of the best movement, and wall time.
 
-Aggregates are mean and standard deviation over seeds. The paper (seed A) reports about 10
+Aggregates are mean and standard deviation over seeds. The paper (structured-exploration paper) reports about 10
 executions per new movement; mean filling error 0.08 l -> 0.02 l and spill 0.03 l -> 0 with
 8 -> 8 + 40 examples.
 

@@ -1,10 +1,10 @@
 """Tour of the movement primitives on synthetic demonstrations; writes a PNG and a JSON summary.
 
-1. Joint-space DMP (seed A eqs. 2-5) on a 7-DoF demonstration: reproduction
+1. Joint-space DMP (structured-exploration paper eqs. 2-5) on a 7-DoF demonstration: reproduction
    error for N = 10, 20, 40 basis functions.
 2. Modulation: a new goal, twice the duration (same path at half speed), and
    an on-line goal switch half way through with the ``step`` API.
-3. Cartesian DMP (seed B eqs. 1-8) on a throw-like pose demonstration:
+3. Cartesian DMP (autoencoder paper eqs. 1-8) on a throw-like pose demonstration:
    position and orientation error, quaternion norm, and the 164-long throw
    vector round trip.
 

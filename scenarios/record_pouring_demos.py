@@ -1,7 +1,7 @@
-"""Seed A's eight pouring demonstrations, their open-loop DMP replays, and how far averaging neighbours gets.
+"""The structured-exploration paper's eight pouring demonstrations, their open-loop DMP replays, and how far averaging neighbours gets.
 
 1. The scripted teacher pours 0.2 l at the four corners of the query
-   rectangle with 0.3 l and 1.0 l in the bottle (seed A, Fig. 2); each
+   rectangle with 0.3 l and 1.0 l in the bottle (structured-exploration paper, Fig. 2); each
    demonstration is fitted as a DMP with 20 basis functions and replayed open
    loop. Printed per demo: R (eq. 7, from the sensors), the scale and F/T
    readings beside the simulator's bookkeeping (the sensor errors).

@@ -1,4 +1,4 @@
-"""Reproduce seed A's pouring experiment (section IV, Figs. 3-6) end to end.
+"""Reproduce the structured-exploration paper's pouring experiment (section IV, Figs. 3-6) end to end.
 
 8 demonstrations (4 glass positions x 0.3 l / 1.0 l), generalization at the in-between
 test queries, autonomous practice of 40 new movements, generalization again, the figures

@@ -1,4 +1,4 @@
-"""Seed-A experiment layer on the synthetic ``reach3`` task: evaluation, the reproduce pipeline, figures.
+"""The structured-exploration experiment layer on the synthetic ``reach3`` task: evaluation, the reproduce pipeline, figures.
 
 ``reach3`` (kinpractice.experiments.synthetic) is pure numpy: a planar 3-link arm, query (x, z, phi),
 R = clip(1 - d / 0.1 m - |e| / 0.3 rad, 0, 1) from readings with 1 mm / 0.005 rad noise drawn from
@@ -15,7 +15,7 @@ from kinpractice.experiments import get_experiment
 from kinpractice.experiments.base import in_between_queries
 from kinpractice.experiments.evaluation import evaluate_generalization, load_queries_file, make_generalizer
 from kinpractice.experiments.figures import joint_path, most_moving_joint
-from kinpractice.experiments.pipeline import record_demonstrations, reproduce_seed_a
+from kinpractice.experiments.pipeline import record_demonstrations, reproduce_structured
 from kinpractice.experiments.synthetic import Reach3Experiment, Reach3Task, planar_fk, planar_ik
 from kinpractice.knowledge import KnowledgeBase
 from kinpractice.learn import dmp_from_movement, fit_generalizer
@@ -119,7 +119,7 @@ class CountingExperiment(Reach3Experiment):
 def test_reproduce_pipeline_writes_report_and_resumes(tmp_path):
     out = tmp_path / "report"
     CountingTask.executions = 0
-    summary = reproduce_seed_a(CountingExperiment(), out, n_new=3, quick=True, backend="serial", quiet=True,
+    summary = reproduce_structured(CountingExperiment(), out, n_new=3, quick=True, backend="serial", quiet=True,
                                progress=False)
     first_run = CountingTask.executions
     on_disk = json.loads((out / "summary.json").read_text())
@@ -153,7 +153,7 @@ def test_reproduce_pipeline_writes_report_and_resumes(tmp_path):
         png = out / summary["figures"][name]
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20_000
     # A rerun reuses demonstrations, evaluations and the expansion state: no execution at all.
-    again = reproduce_seed_a(CountingExperiment(), out, n_new=3, quick=True, backend="serial", quiet=True,
+    again = reproduce_structured(CountingExperiment(), out, n_new=3, quick=True, backend="serial", quiet=True,
                              progress=False)
     assert CountingTask.executions == first_run
     assert {k: v for k, v in again.items() if k != "wall_time_s"} == {
@@ -179,7 +179,7 @@ def test_reproduce_refuses_other_options_in_the_same_folder(tmp_path):
     with KnowledgeBase(out / "knowledge.db", create=True) as kb:
         kb.set_state(options_key("reproduce", "reach3"), recorded)
     with pytest.raises(ValueError, match="another --out folder"):
-        reproduce_seed_a(EXP, out, n_new=2, quick=True, backend="serial", quiet=True, progress=False)
+        reproduce_structured(EXP, out, n_new=2, quick=True, backend="serial", quiet=True, progress=False)
     with KnowledgeBase(out / "knowledge.db", readonly=True) as kb:
         assert len(kb) == 0 and kb.state() == {options_key("reproduce", "reach3"): recorded}
     assert not (out / "summary.json").exists()

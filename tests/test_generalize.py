@@ -1,4 +1,4 @@
-"""Generalizers (seed A eq. 1): GPR after Forte et al., LWR after Ude et al. 2010."""
+"""Generalizers (structured-exploration paper eq. 1): GPR after Forte et al., LWR after Ude et al. 2010."""
 
 import numpy as np
 import pytest

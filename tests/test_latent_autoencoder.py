@@ -174,7 +174,7 @@ def test_corrupt_foreign_and_mismatched_files_are_refused(tmp_path, manifold_fit
         Autoencoder.load(tmp_path / "missing.npz")
 
 
-def test_default_architecture_is_seed_b():
+def test_default_architecture_is_the_papers():
     ae = Autoencoder()
     ae._build(ae.input_dim)
     layers = list(ae._net.encoder) + list(ae._net.decoder)

@@ -1,4 +1,4 @@
-"""Reconstruction study of seed B Fig. 3 (kinpractice.latent.study) on a synthetic database."""
+"""Reconstruction study of the autoencoder paper Fig. 3 (kinpractice.latent.study) on a synthetic database."""
 
 from __future__ import annotations
 
@@ -96,7 +96,7 @@ def test_study_rejects_bad_rollouts():
 
 
 def test_study_with_cartesian_dmp_rollout_pca_exact_on_linear_family():
-    """The default decode_rollout (CartesianDMP, seed B's 164-vector) inside the study.
+    """The default decode_rollout (CartesianDMP, the autoencoder paper's 164-vector) inside the study.
 
     A throw family that is linear in two factors (forcing weights only; start and goal pose
     fixed) is reproduced exactly by PCA with L=2, so the trajectory errors must vanish to

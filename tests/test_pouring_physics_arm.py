@@ -1,7 +1,7 @@
 """The pouring physics on the Talos arm: the wrist F/T sensor feels bottle + liquid.
 
 The bottle is welded to the gripper's flange (``Arm.attach_tool``), the arm
-tilts it about its mouth through an IK path, and seed A's estimate of the
+tilts it about its mouth through an IK path, and the structured-exploration paper's estimate of the
 liquid that left the bottle (static wrist force before and after) is checked
 against the simulator's bookkeeping, as is the scale.
 """

@@ -59,7 +59,7 @@ def test_demonstration_replays_with_high_reward(task, demo):
     recording, dmp, outcome = demo
     home = task.home_joint_angles()
     assert outcome.failure is None
-    # Issue 4: each demonstration, fitted with N = 20 and replayed open loop, reaches R >= 0.9.
+    # Each demonstration, fitted with N = 20 and replayed open loop, reaches R >= 0.9.
     assert outcome.reward >= 0.9
     m = outcome.measurements
     # The default sensors are noisy (kinpractice.tasks.pouring.sensors): the scale's error

@@ -31,7 +31,7 @@ def test_average_of_corner_demonstrations_is_not_good_enough():
     m = out.measurements
     # Measured in development: R = 0.38 with 0.08 l spilled (the corners replay at R >= 0.96).
     # R below 0.7 means at least 0.06 l off target or spilled: clearly "not good enough"
-    # next to the 0.9 at which seed A's learner stops.
+    # next to the 0.9 at which the structured-exploration paper's learner stops.
     assert out.reward < 0.7
     assert m["spill_l_true"] > 0.02
     # The sensors see the spill too (the reward uses them): F/T minus scale within 3 ml of the truth.

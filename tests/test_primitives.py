@@ -42,7 +42,7 @@ def dmp(demo):
     return DMP.fit(*demo, n_basis=20)
 
 
-def test_basis_layout_matches_seed_b():
+def test_basis_layout_matches_the_autoencoder_paper():
     c = basis_centers(3, 2.0)
     assert np.allclose(c, [1.0, np.exp(-1.0), np.exp(-2.0)], rtol=0, atol=1e-15)
     h = basis_widths(3, 2.0)

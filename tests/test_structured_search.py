@@ -1,8 +1,8 @@
-"""Structured search (seed A III-B), database expansion and rollout backends on a cheap synthetic task.
+"""Structured search (structured-exploration paper III-B), database expansion and rollout backends on a cheap synthetic task.
 
 ``ReachTask`` is pure numpy: a planar 2-link arm (link lengths 0.5 m and 0.4 m) runs a 2-DoF joint
 DMP; the query is the target point (x, z) in metres; the terminal reward falls linearly with the
-distance of the final hand position from the target, like seed A's pouring reward (eq. 7) falls
+distance of the final hand position from the target, like the structured-exploration paper's pouring reward (eq. 7) falls
 linearly with the filling error: R = max(0, 1 - d / 0.15 m). The hand position is "measured" with
 2 mm Gaussian noise drawn from the rollout seed, so seeds matter. The teacher demonstrates with
 inverse kinematics and a minimum-jerk path plus a query-dependent bump; generalizing the

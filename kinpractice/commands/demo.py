@@ -3,7 +3,7 @@
 The demonstration is what a kinesthetic recording of a point-to-point arm
 movement looks like: per joint a minimum-jerk transition between two
 postures (radians) plus a joint-specific sine detour, at rest at both ends,
-sampled at ``--rate`` Hz. The DMP (seed A eqs. 2-5, ``--n-basis`` weights per
+sampled at ``--rate`` Hz. The DMP (structured-exploration paper eqs. 2-5, ``--n-basis`` weights per
 joint) is fitted, rolled out at the same rate, and both are drawn per joint
 into a PNG. Prints the RMS reproduction error (radians, and relative to the
 mean joint range) and the PNG path.
@@ -88,7 +88,7 @@ def register(subparsers) -> None:
                            description=__doc__.splitlines()[0])
     dmp.add_argument("--out", required=True, help=f"output folder, {DIRECTORY_RULE} (writes dmp_demo.png), or a .png "
                      f"file ({FILE_RULE})")
-    dmp.add_argument("--n-basis", type=int, default=20, help="basis functions per joint (default 20, seed A)")
+    dmp.add_argument("--n-basis", type=int, default=20, help="basis functions per joint (default 20, the structured-exploration paper)")
     dmp.add_argument("--duration", type=float, default=2.0, help="demonstration length in seconds (default 2)")
     dmp.add_argument("--rate", type=float, default=500.0, help="sampling rate in Hz (default 500)")
     dmp.add_argument("--seed", type=int, default=0, help="seed of the demonstration's detours (default 0)")

@@ -6,7 +6,7 @@ The task's spec (:mod:`kinpractice.tasks.registry`) names the experiment
 - ``structured``: the structured-exploration paper's -- the teacher's
   demonstrations, evaluation of generalization, practice (database
   expansion), evaluation again, Figs. 3-6
-  (:func:`kinpractice.experiments.pipeline.reproduce_seed_a`);
+  (:func:`kinpractice.experiments.pipeline.reproduce_structured`);
 - ``autoencoder``: the autoencoder paper's -- roll-out collection, the
   autoencoder study, learning in latent versus parameter space
   (``kinpractice throw``'s pipeline).
@@ -143,7 +143,7 @@ def run_structured(args: argparse.Namespace, task_name: str) -> int:
     """Run the structured-exploration experiment; print its summary."""
     from kinpractice.commands._tasks import check_workers
     from kinpractice.experiments.console import stdout_to_stderr
-    from kinpractice.experiments.pipeline import reproduce_seed_a
+    from kinpractice.experiments.pipeline import reproduce_structured
     from kinpractice.tasks.registry import get_spec
 
     spec = get_spec(task_name)
@@ -156,7 +156,7 @@ def run_structured(args: argparse.Namespace, task_name: str) -> int:
     if n < 1:
         raise ValueError(f"--add must be a positive number of new movements, got {n}")
     with stdout_to_stderr():
-        summary = reproduce_seed_a(spec, args.out, n_new=n, quick=args.quick, seed=args.seed, method=args.method,
+        summary = reproduce_structured(spec, args.out, n_new=n, quick=args.quick, seed=args.seed, method=args.method,
                                    config=cfg, backend=args.backend, workers=args.workers, demos_from=args.demos)
     print(json.dumps(summary, indent=1) if args.json else format_summary(summary, args.out))
     return 0

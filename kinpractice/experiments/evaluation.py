@@ -1,4 +1,4 @@
-"""Generalization alone, without learning: execute ``G(q)`` at test queries (seed A, Fig. 5).
+"""Generalization alone, without learning: execute ``G(q)`` at test queries (structured-exploration paper, Fig. 5).
 
 "To evaluate the performance of generalization, we tested the accuracy of
 generalization at in-between query points ... that do not exactly coincide
@@ -50,7 +50,7 @@ def evaluate_generalization(task, generalizer, queries, *, metrics=None, seed: i
     task : Task
         The task; ``queries`` are checked against its query space.
     generalizer : Generalizer
-        A fitted generalization function (seed A eq. 1).
+        A fitted generalization function (structured-exploration paper eq. 1).
     queries : array_like (n, m)
         Test queries, task units.
     metrics : callable, optional

@@ -1,6 +1,6 @@
-"""Seed A end to end into a report folder: demonstrations, evaluation, expansion, evaluation, figures.
+"""The structured-exploration paper end to end into a report folder: demonstrations, evaluation, expansion, evaluation, figures.
 
-``reproduce_seed_a`` runs the experiment of section IV for any
+``reproduce_structured`` runs the experiment of section IV for any
 :class:`~kinpractice.experiments.base.TaskExperiment`:
 
 1. the teacher demonstrates at the experiment's demonstration queries (the
@@ -32,7 +32,7 @@ import numpy as np
 from kinpractice.experiments.demonstrations import record_demonstrations
 from kinpractice.experiments.evaluation import GENERALIZERS, evaluate_generalization, make_generalizer
 
-__all__ = ["fit_on_sources", "record_demonstrations", "reproduce_seed_a", "DATABASE_NAME", "SUMMARY_NAME"]
+__all__ = ["fit_on_sources", "record_demonstrations", "reproduce_structured", "DATABASE_NAME", "SUMMARY_NAME"]
 
 DATABASE_NAME = "knowledge.db"
 SUMMARY_NAME = "summary.json"
@@ -82,7 +82,7 @@ def _evaluate(experiment, task, kb, method, queries, seed, backend, key, sources
     return _cached_evaluation(kb, key, inputs, compute)
 
 
-def reproduce_seed_a(
+def reproduce_structured(
     experiment,
     out_dir,
     *,
@@ -98,7 +98,7 @@ def reproduce_seed_a(
     callback=None,
     demos_from=None,
 ) -> dict:
-    """Run seed A's experiment for ``experiment`` and write the report folder ``out_dir``.
+    """Run the structured-exploration paper's experiment for ``experiment`` and write the report folder ``out_dir``.
 
     Parameters
     ----------

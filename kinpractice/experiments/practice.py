@@ -1,4 +1,4 @@
-"""Autonomous database expansion with a progress bar and a resumable run (seed A, section III).
+"""Autonomous database expansion with a progress bar and a resumable run (structured-exploration paper, section III).
 
 A thin layer over :func:`kinpractice.learn.expand_database`: it checks the
 database and the options before anything is written, keeps the options of a

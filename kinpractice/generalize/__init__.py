@@ -1,4 +1,4 @@
-"""Generalization: query point -> DMP parameters (seed A eq. 1).
+"""Generalization: query point -> DMP parameters (structured-exploration paper eq. 1).
 
 :class:`GPRGeneralizer` (Gaussian process regression, Forte et al. 2012) and
 :class:`LWRGeneralizer` (locally weighted regression, Ude et al. 2010) share

@@ -1,9 +1,9 @@
-"""Shared fit/predict machinery of the generalizers (seed A eq. 1).
+"""Shared fit/predict machinery of the generalizers (structured-exploration paper eq. 1).
 
 A generalizer learns the map ``G: q -> [w, tau, g]`` from example pairs
 ``(M_i, q_i)``. It regresses the flat DMP parameter vector
 (``DMP.to_vector()``, layout ``[w (DoF-major, N*dof), tau, g (dof)]``) and, beside
-it, the start position ``y0``: eq. 1 leaves ``y0`` out because in seed A every
+it, the start position ``y0``: eq. 1 leaves ``y0`` out because in the structured-exploration paper every
 demonstration starts from the same posture; when the examples start from
 different postures, the start is generalized like the other parameters (and is
 reproduced unchanged when all examples share it).
@@ -175,7 +175,7 @@ class Generalizer(ABC):
         return (params[0], starts[0]) if single else (params, starts)
 
     def predict(self, query) -> DMP:
-        """The DMP ``G(q)`` (seed A eq. 1) for one query of shape (m,).
+        """The DMP ``G(q)`` (structured-exploration paper eq. 1) for one query of shape (m,).
 
         Raises
         ------
@@ -206,7 +206,7 @@ class Generalizer(ABC):
         return {"alpha_z": t.alpha_z, "beta_z": t.beta_z, "alpha_x": t.alpha_x}
 
     def predict_reference(self, query, dt: float):
-        """``G(q)`` and its rollout ``y~`` over ``[0, tau]`` with step ``dt`` seconds (the reference of seed A eq. 6).
+        """``G(q)`` and its rollout ``y~`` over ``[0, tau]`` with step ``dt`` seconds (the reference of the structured-exploration paper eq. 6).
 
         Returns
         -------

@@ -2,7 +2,7 @@
 
 Forte, D., Gams, A., Morimoto, J. and Ude, A. (2012). "On-line motion
 synthesis and adaptation using a trajectory database", Robotics and Autonomous
-Systems 60(10):1327-1339; used as the generalization function G of seed A
+Systems 60(10):1327-1339; used as the generalization function G of the structured-exploration paper
 eq. 1. One Gaussian process with a shared kernel maps the normalized query to
 all normalized outputs ``[w, tau, g, y0]``; the posterior mean
 
@@ -49,7 +49,7 @@ __all__ = ["GPRGeneralizer"]
 
 
 class GPRGeneralizer(Generalizer):
-    """``G: q -> [w, tau, g]`` by Gaussian process regression (seed A eq. 1, after Forte et al.).
+    """``G: q -> [w, tau, g]`` by Gaussian process regression (structured-exploration paper eq. 1, after Forte et al.).
 
     Parameters
     ----------

@@ -1,7 +1,7 @@
 """The persistent knowledge database of example movements (M_i, q_i).
 
-Teaching fills it, practice grows it (seed A, section III-B), roll-out
-collection feeds the autoencoder study (seed B); the generalizers read
+Teaching fills it, practice grows it (structured-exploration paper, section III-B), roll-out
+collection feeds the autoencoder study (autoencoder paper); the generalizers read
 ``queries(task)`` / ``parameters(task)`` from it. One SQLite file, each
 movement committed atomically; export/import as npz + JSON. No pickle.
 """

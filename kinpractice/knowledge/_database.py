@@ -1,9 +1,9 @@
 """The persistent knowledge database: example movements (M_i, q_i) in one SQLite file.
 
-Teaching fills it with demonstrations, practice (seed A, section III-B
+Teaching fills it with demonstrations, practice (structured-exploration paper, section III-B
 "Augmenting the example database") adds the movements reinforcement learning
 found, and roll-out collection keeps executed movements for the autoencoder
-study of seed B. The generalizers read ``queries(task)`` and
+study of the autoencoder paper. The generalizers read ``queries(task)`` and
 ``parameters(task)`` from it.
 
 Durability: every ``add`` is one SQLite transaction in write-ahead-log mode.
@@ -757,7 +757,7 @@ class KnowledgeBase:
     def training_set(self, task: str, source: str | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(ids (S,), queries (S, m), parameters (S, P))`` of ``task`` read in one statement.
 
-        What a generalizer fits (seed A eq. 1: q_i -> M_i). Unlike separate
+        What a generalizer fits (structured-exploration paper eq. 1: q_i -> M_i). Unlike separate
         ``queries`` and ``parameters`` calls, the rows always belong together,
         even while another process is adding movements.
         """

@@ -1,6 +1,6 @@
 """One example movement (M_i, q_i) of the knowledge database.
 
-Seed A (section II) generalizes from a database of pairs: a query point q_i
+The structured-exploration paper (section II) generalizes from a database of pairs: a query point q_i
 that describes the situation (glass position, bottle volume, throw target)
 and the movement M_i (DMP weights, duration, goal) that solved the task
 there. :class:`Movement` is that pair plus what is needed to trust and reuse
@@ -20,8 +20,8 @@ from typing import Any
 import numpy as np
 
 #: How a movement entered the database: taught by the (scripted) teacher,
-#: found by practice (seed A database expansion), or one roll-out kept for
-#: studies such as the autoencoder of seed B.
+#: found by practice (structured-exploration paper database expansion), or one roll-out kept for
+#: studies such as the autoencoder of the autoencoder paper.
 SOURCES = ("demonstration", "practice", "rollout")
 
 

@@ -1,4 +1,4 @@
-"""Learning: PoWER, PI^2, the structured search of seed A and database expansion.
+"""Learning: PoWER, PI^2, the structured search of the structured-exploration paper and database expansion.
 
 Task-agnostic: everything here talks to a Task (``kinpractice.tasks.base``)
 through ``query_space`` and ``execute(movement, query, seed) -> Outcome``

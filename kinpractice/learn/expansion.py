@@ -1,4 +1,4 @@
-"""Autonomous expansion of the knowledge database (seed A, section III).
+"""Autonomous expansion of the knowledge database (structured-exploration paper, section III).
 
 "We systematically add new, uniformly distributed queries to the database and
 determine the associated movements using the structured reinforcement
@@ -191,7 +191,7 @@ def expand_database(
     run: str = "expansion",
     callback: Callable[[ExpansionProgress], None] | None = None,
 ) -> ExpansionResult:
-    """Grow the database of ``task`` with ``n_new`` practised movements (seed A, section III).
+    """Grow the database of ``task`` with ``n_new`` practised movements (structured-exploration paper, section III).
 
     Parameters
     ----------

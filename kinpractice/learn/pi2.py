@@ -7,7 +7,7 @@ written by Stulp & Sigaud (2012) and in Theodorou's reference code.
 
 For every DoF ``d`` the forcing term is linear in the weights,
 ``f_d(t) = g_t^T theta_d`` with the basis vector
-``g_t[k] = Psi_k(x_t) x_t / sum_j Psi_j(x_t)`` (seed A eq. 5). One epoch with
+``g_t[k] = Psi_k(x_t) x_t / sum_j Psi_j(x_t)`` (structured-exploration paper eq. 5). One epoch with
 ``K`` rollouts, exploration ``eps_{k,d}`` held constant over a rollout:
 
 1. Projected noise   ``M_t eps = R^-1 g_t g_t^T eps / (g_t^T R^-1 g_t)``.
@@ -25,7 +25,7 @@ For every DoF ``d`` the forcing term is linear in the weights,
 
 The time grid is the DMP's normalised time ``s = t / tau`` in [0, 1] (phase
 ``x = exp(-alpha_x s)``), so rollouts of different durations share one grid:
-seed A eq. 6 compares trajectories at equal phase.
+the structured-exploration paper eq. 6 compares trajectories at equal phase.
 """
 
 from __future__ import annotations
@@ -41,9 +41,9 @@ def phase_basis(centers, widths, alpha_x: float, n_steps: int) -> tuple[np.ndarr
     Parameters
     ----------
     centers, widths : array_like, shape (N,)
-        ``c_k`` and ``h_k`` of ``Psi_k(x) = exp(-h_k (x - c_k)^2)`` (seed A eq. 5).
+        ``c_k`` and ``h_k`` of ``Psi_k(x) = exp(-h_k (x - c_k)^2)`` (structured-exploration paper eq. 5).
     alpha_x : float
-        Phase decay, ``x(s) = exp(-alpha_x s)`` with ``s = t / tau`` (seed A eq. 4).
+        Phase decay, ``x(s) = exp(-alpha_x s)`` with ``s = t / tau`` (structured-exploration paper eq. 4).
     n_steps : int
         Number of time steps ``T`` (>= 2).
 
@@ -146,7 +146,7 @@ class PI2:
         self.decay = float(decay)
         self.control_cost_weight = float(control_cost_weight)
         self.control_cost_matrix = r_mat
-        # g_t: the vector that multiplies the weights in f(x) (seed A eq. 5).
+        # g_t: the vector that multiplies the weights in f(x) (structured-exploration paper eq. 5).
         self.basis = psi * phase[:, None] / psi.sum(axis=1, keepdims=True)
         self._rinv_g = self.basis @ np.linalg.inv(r_mat)
         self._g_rinv_g = np.einsum("tn,tn->t", self.basis, self._rinv_g)

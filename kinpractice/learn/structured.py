@@ -1,4 +1,4 @@
-"""Reinforcement learning in the structured space of seed A (section III-B, steps 1-5).
+"""Reinforcement learning in the structured space of the structured-exploration paper (section III-B, steps 1-5).
 
 Given a target query ``q`` and the generalization function ``G`` of eq. 1,
 the search looks for a DMP that solves the task at ``q``:
@@ -34,7 +34,7 @@ centred on the current estimate. The start ``y0`` of every rollout is
 ``G``'s start at the *target* query: exploring the query does not move the
 robot's initial posture.
 
-Immediate cost (seed A eq. 6), on the normalized time grid
+Immediate cost (structured-exploration paper eq. 6), on the normalized time grid
 ``s_j = j / (T - 1)`` (equal phase ``x = exp(-alpha_x s)`` for every rollout,
 ``t_j = s_j tau``)::
 
@@ -286,7 +286,7 @@ def mean_squared_jerk(dmp, dt: float = 0.005, skip_start: float = JERK_SKIP_STAR
 
 
 def trajectory_costs(y, yd, y_ref, dt, kappa: float, gamma) -> np.ndarray:
-    """Immediate cost of seed A eq. 6 per time step, times ``dt``.
+    """Immediate cost of the structured-exploration paper eq. 6 per time step, times ``dt``.
 
     Parameters
     ----------
@@ -394,7 +394,7 @@ def structured_search(
     backend: Any = "process",
     callback: Callable[[dict], None] | None = None,
 ) -> SearchResult:
-    """Find a movement that solves ``task`` at ``query`` by the structured search of seed A.
+    """Find a movement that solves ``task`` at ``query`` by the structured search of the structured-exploration paper.
 
     Parameters
     ----------

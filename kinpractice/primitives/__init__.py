@@ -2,11 +2,11 @@
 
 Pure numpy/scipy; never imports ``sim``, ``tasks`` or pybullet. Quaternions are (w, x, y, z).
 
-- :class:`DMP` -- joint-space DMP of seed A eqs. 2-5 (basis layout of seed B);
+- :class:`DMP` -- joint-space DMP of the structured-exploration paper eqs. 2-5 (basis layout of the autoencoder paper);
   ``fit`` / ``rollout`` / ``step`` / ``to_vector`` / ``from_vector``; :func:`rollout_batch`
   rolls out a batch of flat vectors ``[w (DoF-major), tau, g]`` at once.
-- :class:`CartesianDMP` -- seed B eqs. 1-8 (Ude et al. 2014); ``to_vector`` is the
-  164-long throw vector of seed B eq. 11 for 25 basis functions;
+- :class:`CartesianDMP` -- the autoencoder paper eqs. 1-8 (Ude et al. 2014); ``to_vector`` is the
+  164-long throw vector of the autoencoder paper eq. 11 for 25 basis functions;
   :func:`cartesian_rollout_batch` for batches.
 - :mod:`kinpractice.primitives.quaternion` -- qmul, qconj, qlog, qexp, ... and the
   pybullet-order converters ``xyzw_from_wxyz`` / ``wxyz_from_xyzw``.

@@ -1,14 +1,14 @@
 """Phase variable and radial basis layout shared by every DMP in the library.
 
-Canonical system, seed A eq. 4: ``tau dx/dt = -alpha_x x`` with ``x(0) = 1``,
+Canonical system, the structured-exploration paper eq. 4: ``tau dx/dt = -alpha_x x`` with ``x(0) = 1``,
 solved in closed form, ``x(t) = exp(-alpha_x t / tau)``, so the phase carries
 no integration error.
 
-Basis layout of seed B (section 2.1, after Ude et al. 2010), k = 1..N:
+Basis layout of the autoencoder paper (section 2.1, after Ude et al. 2010), k = 1..N:
 
     c_k = exp(-alpha_x (k - 1) / (N - 1)),   h_k = 1 / (c_{k+1} - c_k)^2,   h_N = h_{N-1}
 
-Forcing term (seed A eq. 5): ``f(x) = sum_k w_k Psi_k(x) / sum_k Psi_k(x) * x``
+Forcing term (structured-exploration paper eq. 5): ``f(x) = sum_k w_k Psi_k(x) / sum_k Psi_k(x) * x``
 with ``Psi_k(x) = exp(-h_k (x - c_k)^2)``. :func:`forcing_features` returns the
 row vector ``Psi(x) / sum Psi(x) * x`` so that ``f = features @ weights``.
 """
@@ -43,7 +43,7 @@ def basis_widths(n_basis: int, alpha_x: float = 2.0) -> np.ndarray:
 
 
 def phase(t, tau, alpha_x: float = 2.0) -> np.ndarray:
-    """Closed-form phase ``x(t) = exp(-alpha_x t / tau)`` (seed A eq. 4 with x(0) = 1); t, tau in seconds."""
+    """Closed-form phase ``x(t) = exp(-alpha_x t / tau)`` (structured-exploration paper eq. 4 with x(0) = 1); t, tau in seconds."""
     return np.exp(-alpha_x * np.asarray(t, dtype=float) / tau)
 
 
@@ -68,7 +68,7 @@ def _activations(x: np.ndarray, centers: np.ndarray, widths: np.ndarray) -> np.n
 def forcing_features(x, centers: np.ndarray, widths: np.ndarray) -> np.ndarray:
     """Normalized, phase-scaled activations ``Psi_k(x) / sum_j Psi_j(x) * x``, shape x.shape + (N,).
 
-    ``f(x) = forcing_features(x) @ w`` is seed A eq. 5.
+    ``f(x) = forcing_features(x) @ w`` is the structured-exploration paper eq. 5.
     """
     x = np.asarray(x, dtype=float)
     psi = _activations(x, centers, widths)
@@ -77,7 +77,7 @@ def forcing_features(x, centers: np.ndarray, widths: np.ndarray) -> np.ndarray:
 
 
 def forcing_values(x, weights: np.ndarray, centers: np.ndarray, widths: np.ndarray) -> np.ndarray:
-    """Forcing term of seed A eq. 5 for many DMPs: ``x (B, T)``, ``weights (B, N, D)`` -> ``(B, D, T)``.
+    """Forcing term of the structured-exploration paper eq. 5 for many DMPs: ``x (B, T)``, ``weights (B, N, D)`` -> ``(B, D, T)``.
 
     Time is the last axis (the layout the integrator wants). Normalizes after the
     weighted sum (D values per sample instead of N), which is what makes

@@ -1,16 +1,16 @@
-"""Cartesian-space DMP: position + unit quaternion (seed B eqs. 1-8, Ude et al. ICRA 2014).
+"""Cartesian-space DMP: position + unit quaternion (autoencoder paper eqs. 1-8, Ude et al. ICRA 2014).
 
 Position ``p`` (metres), three DoFs of the joint-space DMP:
 
-    tau dz/dt = alpha_z (beta_z (g_p - p) - z) + f_p(x),   tau dp/dt = z        (seed B eqs. 1-2)
+    tau dz/dt = alpha_z (beta_z (g_p - p) - z) + f_p(x),   tau dp/dt = z        (autoencoder paper eqs. 1-2)
 
 Orientation, unit quaternion ``q`` in (w, x, y, z), ``eta = tau omega``:
 
-    tau deta/dt = alpha_z (beta_z 2 log(g_o * conj(q)) - eta) + f_o(x)        (seed B eq. 3)
-    tau dq/dt   = 1/2 eta * q                                                (seed B eq. 4)
-    tau dx/dt   = -alpha_x x                                                 (seed B eq. 5)
+    tau deta/dt = alpha_z (beta_z 2 log(g_o * conj(q)) - eta) + f_o(x)        (autoencoder paper eq. 3)
+    tau dq/dt   = 1/2 eta * q                                                (autoencoder paper eq. 4)
+    tau dx/dt   = -alpha_x x                                                 (autoencoder paper eq. 5)
 
-with ``f_p``, ``f_o`` as in seed B eqs. 6-8 and ``D_p = D_o = I``.
+with ``f_p``, ``f_o`` as in the autoencoder paper eqs. 6-8 and ``D_p = D_o = I``.
 
 Integration. The phase is exact (closed form). The position part uses the
 exact first-order-hold discretization of :mod:`._transformation` (as the
@@ -93,7 +93,7 @@ class CartesianDMPState:
 
 
 def cartesian_vector_layout(n_basis: int = 25) -> dict[str, slice]:
-    """Slices of the throw vector of seed B eq. 11 (length ``6 n_basis + 14``, 164 for N = 25).
+    """Slices of the throw vector of the autoencoder paper eq. 11 (length ``6 n_basis + 14``, 164 for N = 25).
 
     ``[w_x, w_y, w_z, w_u1, w_u2, w_u3, p0, q0, g_p, g_o]``: six blocks of
     ``n_basis`` weights, dimension-major (x, y, z position forcing weights,
@@ -148,7 +148,7 @@ def _split_cartesian_vectors(vectors, n_basis: int):
 
 
 def _orientation_accel(q, eta, f, goal_o, alpha_z, beta_z):
-    """``tau deta/dt`` of seed B eq. 3 for arrays (B, 4), (B, 3), (B, 3), (B, 4)."""
+    """``tau deta/dt`` of the autoencoder paper eq. 3 for arrays (B, 4), (B, 3), (B, 3), (B, 4)."""
     err = 2.0 * _qlog(_qmul(goal_o, q * np.array([1.0, -1.0, -1.0, -1.0])))
     return alpha_z * (beta_z * err - eta) + f
 
@@ -366,7 +366,7 @@ def cartesian_rollout_batch(vectors, *, tau, n_basis: int = 25, dt: float = 0.01
 
 
 class CartesianDMP:
-    """Cartesian DMP (seed B eqs. 1-8): position DMP plus unit-quaternion orientation DMP.
+    """Cartesian DMP (autoencoder paper eqs. 1-8): position DMP plus unit-quaternion orientation DMP.
 
     Build with :meth:`fit` or :meth:`from_vector`; run with :meth:`rollout`,
     :meth:`rollout_batch` or :meth:`step`.
@@ -440,7 +440,7 @@ class CartesianDMP:
     def fit(cls, t, positions, quaternions, n_basis: int = 25, velocities=None, accelerations=None,
             angular_velocities=None, angular_accelerations=None, alpha_z: float = 48.0,
             beta_z: float | None = None, alpha_x: float = 2.0) -> "CartesianDMP":
-        """Imitate a Cartesian demonstration (seed B section 2.1; Ude et al. 2014).
+        """Imitate a Cartesian demonstration (autoencoder paper section 2.1; Ude et al. 2014).
 
         ``tau = t[-1] - t[0]``, ``g_p = p[-1]``, ``g_o = q[-1]``. Position
         weights as in :meth:`DMP.fit`; orientation weights by least squares on
@@ -463,7 +463,7 @@ class CartesianDMP:
         quaternions : array_like, shape (T, 4)
             Unit quaternions (w, x, y, z).
         n_basis : int
-            Basis functions per dimension (25 for throwing in seed B).
+            Basis functions per dimension (25 for throwing in the autoencoder paper).
         velocities, accelerations : array_like, shape (T, 3), optional
             Linear, m/s and m/s^2.
         angular_velocities, angular_accelerations : array_like, shape (T, 3), optional
@@ -502,7 +502,7 @@ class CartesianDMP:
         return cartesian_vector_layout(n_basis)
 
     def to_vector(self) -> np.ndarray:
-        """Seed B eq. 11 throw vector ``[w_x, w_y, w_z, w_u1, w_u2, w_u3, p0, q0, g_p, g_o]``.
+        """The autoencoder paper eq. 11 throw vector ``[w_x, w_y, w_z, w_u1, w_u2, w_u3, p0, q0, g_p, g_o]``.
 
         Length ``6 n_basis + 14`` (164 for N = 25); see :func:`cartesian_vector_layout`.
         tau stays an attribute and is passed to :meth:`from_vector`.

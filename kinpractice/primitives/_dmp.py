@@ -1,11 +1,11 @@
-"""Joint-space dynamic movement primitive (seed A eqs. 2-5, basis layout of seed B).
+"""Joint-space dynamic movement primitive (structured-exploration paper eqs. 2-5, basis layout of the autoencoder paper).
 
 Per DoF, with the phase ``x`` shared by all DoFs:
 
-    tau dz/dt = alpha_z (beta_z (g - y) - z) + f(x)        (seed A eq. 2)
-    tau dy/dt = z                                          (seed A eq. 3)
-    tau dx/dt = -alpha_x x,  x(0) = 1                      (seed A eq. 4)
-    f(x) = sum_k w_k Psi_k(x) / sum_k Psi_k(x) * x         (seed A eq. 5)
+    tau dz/dt = alpha_z (beta_z (g - y) - z) + f(x)        (structured-exploration paper eq. 2)
+    tau dy/dt = z                                          (structured-exploration paper eq. 3)
+    tau dx/dt = -alpha_x x,  x(0) = 1                      (structured-exploration paper eq. 4)
+    f(x) = sum_k w_k Psi_k(x) / sum_k Psi_k(x) * x         (structured-exploration paper eq. 5)
 
 Integration (see :mod:`kinpractice.primitives._transformation`): the phase is
 exact, ``x(t) = exp(-alpha_x t / tau)``; the linear transformation system is
@@ -68,7 +68,7 @@ def dmp_vector_layout(n_basis: int, dof: int) -> dict[str, slice]:
     ``weights`` holds ``n_basis * dof`` values, all N weights of DoF 1 first,
     then DoF 2, ... (``vector[weights].reshape(dof, n_basis).T`` is the
     (n_basis, dof) weight matrix); ``tau`` one value in seconds; ``goal`` dof
-    values. Total length ``n_basis * dof + 1 + dof``. This is seed A eq. 1's
+    values. Total length ``n_basis * dof + 1 + dof``. This is the structured-exploration paper eq. 1's
     ``[w; tau; g]``.
     """
     n = check_n_basis(n_basis)
@@ -177,7 +177,7 @@ def rollout_batch(vectors, *, y0, n_basis: int, dt: float = 0.01, duration: floa
         Seconds to roll out; default the largest tau in the batch. Members
         with a shorter tau keep converging to their goal afterwards.
     alpha_z, beta_z, alpha_x : float
-        Gains of seed A eqs. 2-4 (``beta_z=None`` means ``alpha_z / 4``).
+        Gains of the structured-exploration paper eqs. 2-4 (``beta_z=None`` means ``alpha_z / 4``).
 
     Returns
     -------
@@ -200,7 +200,7 @@ def rollout_batch(vectors, *, y0, n_basis: int, dt: float = 0.01, duration: floa
 
 
 class DMP:
-    """Joint-space DMP: seed A eqs. 2-5 with the basis layout of seed B.
+    """Joint-space DMP: the structured-exploration paper eqs. 2-5 with the basis layout of the autoencoder paper.
 
     Build one with :meth:`fit` (imitation of a demonstration) or
     :meth:`from_vector`; run it with :meth:`rollout`, :meth:`rollout_batch` or,
@@ -265,7 +265,7 @@ class DMP:
         """Imitate a demonstration by least squares on the target forcing term.
 
         ``tau = t[-1] - t[0]``, ``g = y[-1]``, ``y0 = y[0]``, phase
-        ``x_j = exp(-alpha_x (t_j - t_0) / tau)`` and, per DoF (seed A, after eq. 5),
+        ``x_j = exp(-alpha_x (t_j - t_0) / tau)`` and, per DoF (structured-exploration paper, after eq. 5),
 
             f_target_j = tau^2 ydd_j - alpha_z (beta_z (g - y_j) - tau yd_j),
 
@@ -280,7 +280,7 @@ class DMP:
         y : array_like, shape (T, dof) or (T,)
             Positions.
         n_basis : int
-            Basis functions per DoF (20 for pouring in seed A).
+            Basis functions per DoF (20 for pouring in the structured-exploration paper).
         yd, ydd : array_like, shape (T, dof), optional
             Velocities and accelerations; when missing they are computed with
             ``numpy.gradient(edge_order=2)`` (second order on non-uniform grids).
@@ -326,7 +326,7 @@ class DMP:
 
     # ------------------------------------------------------------------ execution
     def forcing(self, x) -> np.ndarray:
-        """Forcing term ``f(x)`` (seed A eq. 5), shape x.shape + (dof,)."""
+        """Forcing term ``f(x)`` (structured-exploration paper eq. 5), shape x.shape + (dof,)."""
         return forcing_features(x, self.centers, self.widths) @ self.weights
 
     def rollout(self, dt: float = 0.01, duration: float | None = None, y0=None, goal=None,

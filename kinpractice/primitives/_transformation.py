@@ -1,4 +1,4 @@
-"""Exact discretization of the DMP transformation system (seed A eqs. 2-3).
+"""Exact discretization of the DMP transformation system (structured-exploration paper eqs. 2-3).
 
 In normalized time ``s = t / tau`` the transformation system of one DoF is
 linear and time-invariant,
@@ -85,7 +85,7 @@ def integrate_transformation(u: np.ndarray, y0: np.ndarray, z0: np.ndarray, alph
     y0, z0 : ndarray, shape (...)
         Initial position and scaled velocity ``z = tau dy/dt``.
     alpha_z, beta_z : float
-        Gains of seed A eq. 2.
+        Gains of the structured-exploration paper eq. 2.
     step_over_tau : float
         Grid step divided by tau (normalized time step), shared by all signals.
 

@@ -3,7 +3,7 @@
 Every function takes arrays whose last axis holds the quaternion (4 values,
 ``w`` first) or the 3-vector, and broadcasts over any leading axes. The
 library keeps (w, x, y, z) -- the order of Ude et al. (ICRA 2014) and of
-seed B -- everywhere; pybullet and scipy use (x, y, z, w), so convert only at
+the autoencoder paper -- everywhere; pybullet and scipy use (x, y, z, w), so convert only at
 those boundaries with :func:`xyzw_from_wxyz` / :func:`wxyz_from_xyzw`.
 
 Logarithm and exponential follow Ude, Nemec, Petric, Morimoto, "Orientation

@@ -1,6 +1,6 @@
 """The contract between learners and tasks.
 
-Seed A (section V): only the query space and the terminal reward are specific
+The structured-exploration paper (section V): only the query space and the terminal reward are specific
 to an action. A :class:`Task` is the one door into the simulator; ``learn``
 and ``generalize`` see tasks only through this protocol and never import
 ``sim`` or ``pybullet``.

@@ -10,7 +10,7 @@ states by far less than the controller noise.
 Velocities and accelerations are Savitzky-Golay derivatives of the resampled
 angles (Savitzky & Golay, Anal. Chem. 36, 1964; ``scipy.signal.savgol_filter``
 with ``deriv=1, 2``), the smoothing a demonstration needs before a DMP is fit
-to it (seed A section II: M_i = {y_ij, yd_ij, ydd_ij, t_ij}).
+to it (structured-exploration paper section II: M_i = {y_ij, yd_ij, ydd_ij, t_ij}).
 """
 
 from __future__ import annotations

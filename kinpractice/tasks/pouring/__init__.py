@@ -1,4 +1,4 @@
-"""Pouring task: particle liquid, bottle, glass on a scale (seed A, sec. IV).
+"""Pouring task: particle liquid, bottle, glass on a scale (structured-exploration paper, sec. IV).
 
 Physics pieces (liquid, bottle, glass, scale, particles, scene) are listed in
 this package's README.md; the Task and its teacher live in ``task.py`` and

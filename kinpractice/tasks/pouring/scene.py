@@ -108,7 +108,7 @@ def add_floor_and_table(client: int, table_center_xy=(0.6, 0.0), table_half_xy=(
 
 
 def liquid_left_from_forces_l(force_before_N, force_after_N) -> float:
-    """Litres that left the bottle from the static wrist force before and after the pour (seed A, sec. IV).
+    """Litres that left the bottle from the static wrist force before and after the pour (structured-exploration paper, sec. IV).
 
     m = (F_before - F_after) . (-g_hat) / g, with world-frame force vectors
     (the load the sensor carries, pointing down), water 1 kg/l.

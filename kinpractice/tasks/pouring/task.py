@@ -4,10 +4,10 @@ Scene (world frame, metres; the arm's torso_2_link at ``base_position_m``):
 a table, a kitchen scale at the query position (x, y) with a glass on it, and
 the Talos left arm holding a bottle with v litres upright at a fixed home
 pose. Query ``q = [x, y, v]``: the glass position over the rectangle whose
-corners are the demonstrated positions (as in seed A, Fig. 2) and the volume
+corners are the demonstrated positions (as in the structured-exploration paper, Fig. 2) and the volume
 in the bottle, 0.3 to 1.0 l.
 
-Reward (seed A, eq. 7), from the sensors only::
+Reward (structured-exploration paper, eq. 7), from the sensors only::
 
     m_g = scale reading after the pour (litres, water 1 kg/l)
     m_p = (F_before - F_after) . (-g_hat) / g   (static wrist F/T, world frame, at home, at rest)
@@ -85,7 +85,7 @@ class PouringTask:
         return BottleShape().capacity_l
 
     def corner_queries(self) -> np.ndarray:
-        """Seed A's eight demonstrations: the four corners of the rectangle x {0.3, 1.0} l, shape (8, 3)."""
+        """The structured-exploration paper's eight demonstrations: the four corners of the rectangle x {0.3, 1.0} l, shape (8, 3)."""
         c = self.config
         return np.array([[x, y, v] for v in c.volume_range_l for x in c.x_range_m for y in c.y_range_m])
 
@@ -104,7 +104,7 @@ class PouringTask:
 
     # ------------------------------------------------------------------ teacher
     def demonstrate(self, query, seed: int = 0):
-        """The scripted teacher pours at ``query`` by kinesthetic guiding; returns B's Recording."""
+        """The scripted teacher pours at ``query`` by kinesthetic guiding; returns the Recording."""
         from kinpractice.tasks.pouring.teacher import guide_pour
 
         q = self.check_query(query)

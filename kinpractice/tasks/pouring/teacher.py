@@ -26,7 +26,7 @@ it is what makes the demonstrated movement depend on the fill level (about
 71 deg for 1.0 l, 83 deg for 0.65 l, 91 deg for 0.3 l with the default
 bottle: nearly affine in v except close to full). All demonstrations share
 this shape and these durations, so they differ smoothly across queries
-(seed A, section III-B: generalization needs similar example movements).
+(structured-exploration paper, section III-B: generalization needs similar example movements).
 
 What the teacher sees (it is the demonstrator, not the learner): the liquid
 in the glass and in flight (the simulator's particle states), and its own
@@ -140,7 +140,7 @@ class PourScript:
     final_hold_s : float
         Hold at home at the end, seconds.
     target_l : float
-        What the teacher pours, litres (seed A: 0.2).
+        What the teacher pours, litres (the structured-exploration paper: 0.2).
     predict_every : int
         The teacher re-evaluates its stop rule every this many physics steps.
     """
@@ -288,7 +288,7 @@ def guide_pour(scene, volume_l: float, glass_xy, script: PourScript, seed: int =
     Returns
     -------
     Recording
-        B's recording of the joint trajectory (100 Hz), with ``info`` holding
+        The recording of the joint trajectory (100 Hz), with ``info`` holding
         the stop time (``t_stop_s``), the tilt at the stop (``theta_stop_deg``),
         the lip angle (``theta_lip_deg``) and what the teacher expected in the glass.
     """
