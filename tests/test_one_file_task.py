@@ -178,3 +178,31 @@ def test_registry_lazy_names_and_conflicts():
         registry.register("x_task", "no_colon")
     with pytest.raises(ValueError, match="unknown task"):
         registry.get_spec("no_such_task")
+
+
+def test_one_file_task_runs_the_latent_pipeline_from_the_cli(task_dir):
+    """The same file, with no latent code of its own, runs collect, study and learn (the joint-DMP default)."""
+    from kinpractice.knowledge import KnowledgeBase
+
+    name = "mytask_module:tiny"
+    db = task_dir / "lat.db"
+    # An empty database: the 4 corner demonstrations are recorded first, then PoWER learns
+    # at 3 targets x 4 iterations from the GPR of the demonstrations.
+    out = kinpractice(task_dir, "latent", "collect", name, "--db", str(db), "--rollouts", "12",
+                      "--iterations-per-target", "4", "--batch", "4", "--backend", "serial", "--quiet").stdout
+    assert "12 collected tiny rollouts" in out
+    with KnowledgeBase(db, readonly=True) as kb:
+        rollouts = kb.movements("tiny", "rollout", with_trajectory=False)
+    # The vector of a 2-DoF DMP with 8 basis functions: 2 x 8 weights, tau, 2 goals.
+    assert len(rollouts) == 12 and all(m.parameters.shape == (2 * 8 + 1 + 2,) for m in rollouts)
+    kinpractice(task_dir, "latent", "study", name, "--db", str(db), "--out", str(task_dir / "st"), "--sizes", "6,10",
+                "--latent", "2", "--n-test", "2", "--max-epochs", "5", "--patience", "2", "--quiet")
+    table = json.loads((task_dir / "st" / "study.json").read_text())
+    assert {r["database_size"] for r in table["rows"]} == {6, 10} and table["input_dim"] == 19
+    kinpractice(task_dir, "latent", "learn", name, "--db", str(db), "--out", str(task_dir / "ln"), "--train-size",
+                "12", "--latent-dim", "2", "--max-epochs", "5", "--patience", "2", "--runs", "2", "--iterations",
+                "3", "--backend", "serial", "--quiet")
+    learned = json.loads((task_dir / "ln" / "learning.json").read_text())
+    for space, dim in (("latent", 2), ("cdmp", 19)):
+        case = learned["cases"][space]["exact"]
+        assert case["search_dim"] == dim and len(case["errors"]) == 2 and len(case["errors"][0]) == 3

@@ -1,6 +1,6 @@
 """What a reproducible experiment offers the command line: :class:`Reproduction`.
 
-``kinpractice reproduce TASK`` (``kinpractice/commands/reproduce.py``) runs the
+``kinpractice reproduce TASK`` (the ``reproduce`` command module) runs the
 end-to-end experiment of the paper a task's spec names; a pipeline that brings
 its own options describes them with a :class:`Reproduction`.
 """

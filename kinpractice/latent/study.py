@@ -257,6 +257,10 @@ def plot_study_heatmaps(table: dict[str, Any], out_dir: str | os.PathLike, model
     for key, label in (("position_mse_m2", "position MSE [m$^2$]"), ("orientation_mse_rad2", "orientation MSE [rad$^2$]")):
         grid = _grid(table, model, key)
         finite = grid[np.isfinite(grid) & (grid > 0)]
+        if finite.size == 0 and key == "orientation_mse_rad2" and np.all(grid[np.isfinite(grid)] == 0):
+            # A movement without a tool orientation (a joint path with no tool frame) reconstructs
+            # it exactly: there is nothing to draw on a log scale.
+            continue
         if finite.size == 0:
             raise ValueError(f"table holds no positive {key} values for model {model!r}")
         # A bare Figure draws with the Agg canvas and leaves the user's pyplot backend alone.

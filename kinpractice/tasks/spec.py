@@ -193,8 +193,18 @@ class TaskSpec(ABC):
         return type(self).render_compare is not TaskSpec.render_compare
 
     def latent_setup(self, task):
-        """A :class:`kinpractice.latent.setup.LatentSetup` for the autoencoder paper's pipeline, or None."""
-        return None
+        """A :class:`kinpractice.latent.setup.LatentSetup` for the autoencoder paper's pipeline, or None.
+
+        By default a task's movements are joint-space DMPs, so the generic joint-DMP setup
+        serves (:func:`kinpractice.latent.joint_dmp.joint_dmp_latent_setup`: start movements
+        from the GPR of this spec's demonstrations, the task's own reward, success at the
+        practice threshold). A task whose movements are something else overrides this.
+        """
+        from kinpractice.latent.joint_dmp import joint_dmp_latent_setup
+
+        return joint_dmp_latent_setup(task, demonstrate=self.demonstrate,
+                                      demonstration_queries=self.demonstration_queries(task),
+                                      success_reward=self.search_config().threshold)
 
 
 #: The name the structured-exploration experiments knew this class by.
