@@ -30,31 +30,10 @@ def _require(tool: str, package: str) -> None:
         pytest.skip(f"{package} not installed (apt-get install {package}); the GUI test needs it")
 
 
-def _free_display() -> int:
-    for n in range(90, 200):
-        if not os.path.exists(f"/tmp/.X11-unix/X{n}") and not os.path.exists(f"/tmp/.X{n}-lock"):
-            return n
-    pytest.skip("no free X display number in :90..:199")
-
-
 @pytest.fixture()
-def xvfb():
-    _require("Xvfb", "xvfb")
+def xvfb(xvfb_display):
     _require("xdotool", "xdotool")
-    n = _free_display()
-    proc = subprocess.Popen(["Xvfb", f":{n}", "-screen", "0", "1024x768x24", "-nolisten", "tcp"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    deadline = time.monotonic() + 10
-    while not os.path.exists(f"/tmp/.X11-unix/X{n}"):
-        if proc.poll() is not None or time.monotonic() > deadline:
-            proc.kill()
-            pytest.skip(f"Xvfb :{n} did not start")
-        time.sleep(0.05)
-    try:
-        yield f":{n}"
-    finally:
-        proc.terminate()
-        proc.wait(10)
+    return xvfb_display
 
 
 class _Lines:
