@@ -167,9 +167,9 @@ class TaskSpec(ABC):
 
         Returns a summary holding at least ``frames``; every other entry is a
         number or a string describing the execution (printed by ``kinpractice
-        render``). Raises NotImplementedError for a task without a renderer.
+        render``). Raises ValueError for a task without a renderer (see :attr:`can_render`).
         """
-        raise NotImplementedError(f"the task {self.name!r} has no renderer")
+        raise ValueError(f"the task {self.name!r} has no renderer; expected a task whose spec defines render()")
 
     def render_compare(self, task, db_before, db_after, query, out, seed: int = 0, fps: float = 10.0,
                        width: int = 1280, height: int = 480) -> dict[str, Any]:
@@ -177,10 +177,10 @@ class TaskSpec(ABC):
 
         ``db_after`` None: ``db_before`` is a database grown by practice, and
         "before" is generalization from its demonstrations alone. Returns a
-        summary as :meth:`render` does. Raises NotImplementedError when the
-        task has no such picture.
+        summary as :meth:`render` does. Raises ValueError when the task has
+        no such picture.
         """
-        raise NotImplementedError(f"the task {self.name!r} has no before/after picture")
+        raise ValueError(f"the task {self.name!r} has no before/after picture; expected a task whose spec defines render_compare()")
 
     @property
     def can_render(self) -> bool:

@@ -33,55 +33,13 @@ def pour_camera(scene, glass_xy_m, width: int = DEFAULT_WIDTH, height: int = DEF
                          margin=1.25)
 
 
-def render_execution(task, dmp, query, seed: int = 0, fps: float = 10.0, width: int = DEFAULT_WIDTH,
-                     height: int = DEFAULT_HEIGHT) -> tuple[list, dict]:
-    """Execute ``dmp`` (joint space, 7 DoF) at ``query`` in a renderable scene; returns (frames, info).
+def _filmed(task, q, seed: int, fps: float, width: int, height: int, move) -> tuple[list, float, object]:
+    """Frames of one pour at query ``q``: ``move(scene)`` drives the arm, then the liquid settles.
 
-    The same steps as :meth:`PouringTask.execute` (home pose, settle and
-    tare, track, let the liquid settle) with a camera; ``info`` has the
-    scale reading (litres) and the movement's duration (seconds). This is a
-    picture: the reward is :meth:`PouringTask.execute`'s business.
+    Returns ``(frames, scale reading in litres, what move returned)``.
     """
     from kinpractice.tasks.pouring.rig import PouringScene
 
-    q = task.check_query(query)
-    home = task.home_joint_angles()
-    cfg = task.config
-    traj = dmp.rollout(dt=cfg.dmp_dt_s, duration=dmp.tau, y0=home)
-    frames = []
-    with PouringScene(cfg, q[:2], q[2], seed, sensors=task.sensor_model) as scene:
-        scene.settle_and_tare()
-        camera = pour_camera(scene, scene.glass_xy_m, width, height)
-        every = max(1, int(round(1.0 / (fps * scene.world.timestep_s))))
-        count = {"n": 0}
-
-        def grab() -> None:
-            count["n"] += 1
-            if count["n"] % every == 0:
-                frames.append(camera.frame())
-
-        frames.append(camera.frame())
-        scene.world.add_post_step(grab)
-        scene.arm.track(traj.t, traj.y, traj.yd)
-        scene.settle_liquid()
-        scene.world.remove_post_step(grab)
-        frames.append(camera.frame())
-        glass_l = scene.scale_l()
-    return frames, {"glass_l": float(glass_l), "duration_s": float(traj.t[-1] - traj.t[0])}
-
-
-def render_pour(task, query, out, seed: int = 0, fps: float = 10.0, width: int = DEFAULT_WIDTH,
-                height: int = DEFAULT_HEIGHT) -> dict:
-    """Animated GIF of the teacher's pour at ``query`` (TinyRenderer, camera on the lip and the glass).
-
-    Returns ``frames``, ``glass_l`` (the scale's reading, litres) and
-    ``duration_s`` (the teacher's pour, seconds).
-    """
-    from kinpractice.sim.camera import Camera
-    from kinpractice.tasks.pouring.rig import PouringScene
-    from kinpractice.tasks.pouring.teacher import guide_pour
-
-    q = task.check_query(query)
     frames = []
     with PouringScene(task.config, q[:2], q[2], seed, sensors=task.sensor_model) as scene:
         scene.settle_and_tare()
@@ -96,10 +54,44 @@ def render_pour(task, query, out, seed: int = 0, fps: float = 10.0, width: int =
 
         frames.append(camera.frame())
         scene.world.add_post_step(grab)
-        recording = guide_pour(scene, q[2], scene.glass_xy_m, task.config.script, seed)
+        result = move(scene)
         scene.settle_liquid()
         scene.world.remove_post_step(grab)
         frames.append(camera.frame())
         glass_l = scene.scale_l()
+    return frames, float(glass_l), result
+
+
+def render_execution(task, dmp, query, seed: int = 0, fps: float = 10.0, width: int = DEFAULT_WIDTH,
+                     height: int = DEFAULT_HEIGHT) -> tuple[list, dict]:
+    """Execute ``dmp`` (joint space, 7 DoF) at ``query`` in a renderable scene; returns (frames, info).
+
+    The same steps as :meth:`PouringTask.execute` (home pose, settle and
+    tare, track, let the liquid settle) with a camera; ``info`` has the
+    scale reading (litres) and the movement's duration (seconds). This is a
+    picture: the reward is :meth:`PouringTask.execute`'s business.
+    """
+    q = task.check_query(query)
+    home = task.home_joint_angles()
+    traj = dmp.rollout(dt=task.config.dmp_dt_s, duration=dmp.tau, y0=home)
+    frames, glass_l, _ = _filmed(task, q, seed, fps, width, height,
+                                 lambda scene: scene.arm.track(traj.t, traj.y, traj.yd))
+    return frames, {"glass_l": glass_l, "duration_s": float(traj.t[-1] - traj.t[0])}
+
+
+def render_pour(task, query, out, seed: int = 0, fps: float = 10.0, width: int = DEFAULT_WIDTH,
+                height: int = DEFAULT_HEIGHT) -> dict:
+    """Animated GIF of the teacher's pour at ``query`` (TinyRenderer, camera on the lip and the glass).
+
+    Returns ``frames``, ``glass_l`` (the scale's reading, litres) and
+    ``duration_s`` (the teacher's pour, seconds).
+    """
+    from kinpractice.sim.camera import Camera
+    from kinpractice.tasks.pouring.teacher import guide_pour
+
+    q = task.check_query(query)
+    frames, glass_l, recording = _filmed(
+        task, q, seed, fps, width, height,
+        lambda scene: guide_pour(scene, q[2], scene.glass_xy_m, task.config.script, seed))
     Camera.save_gif(frames, out, fps=fps)
     return {"frames": len(frames), "glass_l": glass_l, "duration_s": recording.duration_s}
