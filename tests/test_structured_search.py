@@ -11,6 +11,7 @@ nonlinear inverse kinematics from a few examples leaves centimetre errors for pr
 
 import numpy as np
 import pytest
+from scipy.stats import qmc
 
 from kinpractice.generalize import GPRGeneralizer, LWRGeneralizer
 from kinpractice.knowledge import KnowledgeBase, Movement
@@ -315,3 +316,110 @@ def test_interrupted_expansion_resumes_to_the_same_database(tmp_path, grid_demos
         expand_database(TASK, resumed_kb, LWRGeneralizer(), 5, config=cfg, seed=2, backend="serial")
     whole.close()
     resumed_kb.close()
+
+
+def test_power_exponentiated_weights_follow_the_best_rollout():
+    from kinpractice.learn.power import PoWER
+
+    thetas, rewards = [np.array([0.0]), np.array([1.0]), np.array([2.0])], [0.90, 0.92, 0.97]
+    raw = PoWER(np.zeros(1), 0.1, rng=np.random.default_rng(0))
+    sharp = PoWER(np.zeros(1), 0.1, rng=np.random.default_rng(0), h=10.0)
+    for th, r in zip(thetas, rewards):
+        raw.tell(th, r)
+        sharp.tell(th, r)
+    # Raw rewards: (0.92 * 1 + 0.97 * 2) / 2.79 = 1.025, the centroid. h = 10 on the min-max
+    # normalized rewards: weights e^-10, e^(-10 * 5/7), 1 -> 2 - 0.000795 ... = 1.9985.
+    assert raw.mean[0] == pytest.approx((0.92 + 2 * 0.97) / sum(rewards), rel=1e-12)
+    w = np.exp(-10.0 * np.array([0.0, 5.0 / 7.0, 1.0]))
+    assert sharp.mean[0] == pytest.approx((w @ [2.0, 1.0, 0.0]) / w.sum(), rel=1e-12)
+    assert sharp.mean[0] > 1.99
+    np.testing.assert_allclose(sharp.importance_weights(), w, rtol=1e-12)
+    with pytest.raises(ValueError, match="h must be"):
+        PoWER(np.zeros(1), 0.1, rng=np.random.default_rng(0), h=0.0)
+
+
+def test_gpr_relative_std_is_small_at_examples_and_grows_away_from_them(grid_demos, lwr):
+    gpr = GPRGeneralizer().fit(GRID, grid_demos)
+    at_examples = gpr.relative_std(GRID)
+    assert at_examples.shape == (len(GRID),) and np.all(at_examples < 0.02)
+    # Between the examples larger, outside the grid larger still; never above 1.
+    between = gpr.relative_std(np.array([[0.4, 0.3], [0.6, 0.5]]))
+    outside = gpr.relative_std(np.array([[1.5, 1.5]]))
+    assert np.all(between > 5 * at_examples.max()) and np.all(between < outside)
+    assert outside[0] == pytest.approx(1.0, abs=1e-3)
+    assert np.ndim(gpr.relative_std(np.array([0.4, 0.3]))) == 0
+    assert lwr.relative_std(np.array([0.4, 0.3])) is None
+
+
+def test_uncertainty_scaled_exploration_uses_the_gpr_std(grid_demos, lwr):
+    gpr = GPRGeneralizer().fit(GRID, grid_demos)
+    q = np.array([0.42, 0.47])
+    cfg = StructuredSearchConfig(threshold=0.95, uncertainty_scaled=True, uncertainty_floor=0.05, max_executions=11)
+    res = structured_search(TASK, gpr, q, config=cfg, seed=5, backend="serial")
+    probe = qmc.Sobol(d=2, scramble=True, seed=0).random_base2(6)
+    typical = np.mean(gpr.relative_std(TASK.query_space.denormalize(probe)))
+    expected = float(gpr.relative_std(q)) / typical
+    assert 0.05 < expected < 2.0  # inside the bounds, so the ratio itself is the scale
+    assert res.exploration_scale == pytest.approx(expected, rel=1e-12)
+    plain = structured_search(TASK, gpr, q, config=StructuredSearchConfig(threshold=0.95, max_executions=11), seed=5,
+                              backend="serial")
+    assert plain.exploration_scale == 1.0 and plain.rewards[0] == res.rewards[0]  # step 1 explores nothing
+    # Near an example the floor applies; LWR has no predictive std and explores with the full noise.
+    near = structured_search(TASK, gpr, GRID[4] + 1e-4, config=cfg, seed=5, backend="serial")
+    assert near.exploration_scale == 0.05
+    assert structured_search(TASK, lwr, q, config=cfg, seed=5, backend="serial").exploration_scale == 1.0
+    with pytest.raises(ValueError, match="uncertainty_floor"):
+        StructuredSearchConfig(uncertainty_floor=0.0).validate()
+    with pytest.raises(ValueError, match="order"):
+        StructuredSearchConfig(order="random").validate()
+
+
+def test_certain_first_with_gpr_starts_where_its_std_is_smallest(tmp_path, grid_demos):
+    kb = make_db(tmp_path / "kb.db", grid_demos)
+    gpr = GPRGeneralizer().fit(GRID, grid_demos)
+    design = design_queries(TASK.query_space, 4, GRID, seed=5)
+    res = expand_database(TASK, kb, GPRGeneralizer(), 4, config=StructuredSearchConfig(threshold=0.9, order="certain-first",
+                          max_executions=6), seed=5, backend="serial")
+    np.testing.assert_array_equal(res.design, design)
+    assert res.history[0]["index"] == int(np.argmin(gpr.relative_std(design)))
+    kb.close()
+
+
+def test_certain_first_practises_the_same_design_outwards_and_resumes(tmp_path, grid_demos):
+    # LWR has no predictive std: the order goes by the distance to the database's queries.
+    cfg = StructuredSearchConfig(threshold=0.9, order="certain-first")
+    whole = make_db(tmp_path / "whole.db", grid_demos)
+    res = expand_database(TASK, whole, LWRGeneralizer(), 5, config=cfg, seed=2, backend="serial")
+    order = [h["index"] for h in res.history]
+    assert sorted(order) == list(range(5))  # the same uniform design, another order
+    design_unit = TASK.query_space.normalize(res.design)
+    # Every point practised was, when its turn came, the unfinished point nearest to the database.
+    known = list(TASK.query_space.normalize(GRID))
+    for pos, k in enumerate(order):
+        left = [j for j in range(5) if j not in order[:pos]]
+        gap = {j: min(np.linalg.norm(design_unit[j] - np.array(known), axis=1)) for j in left}
+        assert gap[k] == min(gap.values())
+        if res.history[pos]["accepted"]:
+            known.append(design_unit[k])
+    assert order != sorted(order)  # measured [1, 2, 4, 3, 0] with seed 2
+
+    path = tmp_path / "killed.db"
+    killed = make_db(path, grid_demos)
+
+    def die_after_two(progress):
+        if progress.done == 2:
+            raise Interrupt
+
+    with pytest.raises(Interrupt):
+        expand_database(TASK, killed, LWRGeneralizer(), 5, config=cfg, seed=2, backend="serial",
+                        callback=die_after_two)
+    killed.close()
+    resumed = KnowledgeBase(path)
+    again = expand_database(TASK, resumed, LWRGeneralizer(), 5, config=cfg, seed=2, backend="serial")
+    assert [h["index"] for h in again.history] == order
+    assert whole.get_state("expansion:reach") == resumed.get_state("expansion:reach")
+    with pytest.raises(ValueError, match="another run name"):
+        expand_database(TASK, resumed, LWRGeneralizer(), 5, config=StructuredSearchConfig(threshold=0.9), seed=2,
+                        backend="serial")
+    whole.close()
+    resumed.close()

@@ -8,6 +8,9 @@ from pathlib import Path
 
 from kinpractice.commands._tasks import add_backend_options, add_task_argument, check_workers, spec_of
 
+#: Names of ``kinpractice.learn.structured.SEARCH_VARIANTS`` (kept here so building the parser imports no learner).
+SEARCH_VARIANT_NAMES = ("informed", "plain")
+
 EPILOG = """\
 The run is resumable: every new movement (and every rejected query point) is
 committed to the database together with the run's progress. After Ctrl-C or a
@@ -49,6 +52,10 @@ def add_search_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--acceptance", choices=("paper", "any-rollout"), default=None,
                         help="which executions may be accepted: the step-5 evaluation only, in the paper's order "
                         "(default), or also an exploratory rollout that reaches the threshold")
+    parser.add_argument("--search", choices=SEARCH_VARIANT_NAMES, default=None,
+                        help="'plain': the structured search with raw rewards as PoWER's weights, a constant "
+                        "exploration and the design's order; 'informed': exponentiated PoWER weights, exploration "
+                        "scaled by the GPR's predictive std, nearest-to-the-database first (default: the task's)")
     add_sensor_option(parser)
 
 
@@ -73,6 +80,10 @@ def search_config(experiment, args: argparse.Namespace):
         overrides["threshold"] = args.threshold
     if getattr(args, "acceptance", None) is not None:
         overrides["acceptance"] = args.acceptance
+    if getattr(args, "search", None) is not None:
+        from kinpractice.learn.structured import SEARCH_VARIANTS
+
+        overrides.update(SEARCH_VARIANTS[args.search])
     cfg = experiment.search_config(**overrides)
     cfg.validate()
     return cfg

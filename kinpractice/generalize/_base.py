@@ -174,6 +174,15 @@ class Generalizer(ABC):
         params, starts = rows[:, :n_params], rows[:, n_params:]
         return (params[0], starts[0]) if single else (params, starts)
 
+    def relative_std(self, queries) -> np.ndarray | None:
+        """Predictive standard deviation of ``G`` at the queries over its prior one, in [0, 1]; None if the method has none.
+
+        Near 0 at a training query, 1 far from every one. A method without a
+        predictive distribution (LWR) returns None.
+        """
+        self._check_fitted()
+        return None
+
     def predict(self, query) -> DMP:
         """The DMP ``G(q)`` (structured-exploration paper eq. 1) for one query of shape (m,).
 

@@ -133,5 +133,20 @@ class GPRGeneralizer(Generalizer):
         floor = self.output_scale_floor * np.where(magnitude > 0, magnitude, 1.0)
         return np.maximum(Y.std(axis=0), floor)
 
+    def relative_std(self, queries) -> np.ndarray:
+        """Posterior standard deviation over the prior one, ``sqrt(k(q,q) - k_q^T (K + s_n^2 I)^-1 k_q) / sqrt(k(q,q))``, shape (n,) or ().
+
+        One kernel serves every output, so one number per query describes how
+        far the examples leave ``G`` undetermined there (the white-noise term
+        counts in both, so the ratio is ``~ s_n / s`` at a training query).
+        """
+        q, single = self._validate_queries(queries)
+        Xn = (q - self.query_mean_) / self.query_scale_
+        _, std = self.gp_.predict(Xn, return_std=True)
+        std = np.asarray(std, dtype=float).reshape(q.shape[0], -1)[:, 0]
+        prior = np.sqrt(self.gp_.kernel_.diag(Xn))
+        ratio = np.clip(std / prior, 0.0, 1.0)
+        return ratio[0] if single else ratio
+
     def _predict_rows(self, X: np.ndarray) -> np.ndarray:
         return self.gp_.predict((X - self.query_mean_) / self.query_scale_) * self.output_scale_ + self.output_mean_

@@ -8,7 +8,8 @@ learning approach." The loop:
    task's query space, skipping points closer than ``min_distance``
    (normalized units) to a query already in the database; the first
    ``n_new`` points are the design. It is computed once and stored.
-2. For design point ``k``: fit the generalizer to the database, run the
+2. For design point ``k`` (in the design's order, or where the generalizer is
+   most certain first, ``StructuredSearchConfig.order``): fit the generalizer to the database, run the
    structured search (:func:`structured_search`) with the seed
    ``rollout_seed(seed, k)``; if it is accepted (``R >= threshold``) add the
    movement with ``source="practice"``.
@@ -108,7 +109,8 @@ class ExpansionProgress:
     Attributes
     ----------
     index : int
-        Design point just finished (0-based); ``index + 1`` of ``total`` done.
+        Design point just finished (0-based index into the design; with
+        ``order="certain-first"`` not the count of points done, see ``done``).
     total : int
         Number of design points.
     query : ndarray (m,)
@@ -123,6 +125,8 @@ class ExpansionProgress:
         Executions of the whole run so far (resumed parts included).
     added : int
         Movements added so far.
+    done : int
+        Design points finished so far, this one included.
     """
 
     index: int
@@ -133,6 +137,7 @@ class ExpansionProgress:
     executions: int
     total_executions: int
     added: int
+    done: int = 0
 
 
 @dataclass
@@ -159,6 +164,30 @@ class ExpansionResult:
     added_ids: list = field(default_factory=list)
     total_executions: int = 0
     resumed_at: int = 0
+
+
+def _next_point(query_space, design: np.ndarray, done: set, known, order: str, generalizer=None) -> int:
+    """Index of the design point to practise next (``StructuredSearchConfig.order``).
+
+    "sequence": the first unfinished one. "certain-first": the unfinished one
+    where the fitted generalizer's relative predictive std is smallest (for
+    one without a predictive distribution, LWR: the one nearest, Euclidean in
+    normalized units, to a query in the database); ties go to the earlier
+    point. Depends only on the database and the finished points, so a resumed
+    run picks the same points as an uninterrupted one.
+    """
+    left = [k for k in range(design.shape[0]) if k not in done]
+    if order == "sequence" or len(left) == 1:
+        return left[0]
+    spread = None if generalizer is None else generalizer.relative_std(design[left])
+    if spread is None:
+        known = np.asarray(known, dtype=float).reshape(-1, design.shape[1])
+        if known.size == 0:
+            return left[0]
+        unit_known = query_space.normalize(known)
+        unit_left = query_space.normalize(design[left])
+        spread = np.min(np.linalg.norm(unit_left[:, None, :] - unit_known[None, :, :], axis=2), axis=1)
+    return left[int(np.argmin(np.asarray(spread, dtype=float)))]
 
 
 def _measurements(outcome) -> dict:
@@ -234,14 +263,15 @@ def expand_database(
     cfg.validate()
     key = f"{run}:{task.name}"
     state = kb.get_state(key)
-    params = {"seed": int(seed), "n_new": int(n_new), "min_distance": float(min_distance)}
+    params = {"seed": int(seed), "n_new": int(n_new), "min_distance": float(min_distance), "order": cfg.order}
     if state is None:
         existing = kb.queries(task.name)
         design = design_queries(task.query_space, n_new, existing, seed, min_distance)
         state = {**params, "design": design.tolist(), "next": 0, "total_executions": 0, "history": []}
         kb.set_state(key, state)
     else:
-        recorded = {k: state.get(k) for k in params}
+        # A state written before the order was recorded practised in the design's order.
+        recorded = {k: state.get(k, "sequence" if k == "order" else None) for k in params}
         if recorded != params:
             raise ValueError(
                 f"the database already holds an expansion run {run!r} of task {task.name!r} with {recorded}; "
@@ -255,15 +285,17 @@ def expand_database(
         raise ValueError(f"backend must be a name ('serial', 'process', 'ray') or an object with map_execute, got {backend!r}")
     try:
         stale = True
-        for k in range(int(state["next"]), design.shape[0]):
+        while int(state["next"]) < design.shape[0]:
             if stale:  # the database changed (or this run just started): refit G
                 fit_generalizer(generalizer, kb, task.name)
+            done = {int(e["index"]) for e in state["history"]}
+            k = _next_point(task.query_space, design, done, kb.queries(task.name), cfg.order, generalizer)
             search_seed = rollout_seed(int(seed), k)
             found: SearchResult = structured_search(
                 task, generalizer, design[k], config=cfg, seed=search_seed, backend=runner
             )
             state = dict(state)
-            state["next"] = k + 1
+            state["next"] = int(state["next"]) + 1
             state["total_executions"] = int(state["total_executions"]) + found.executions
             entry = {
                 "index": k,
@@ -275,6 +307,8 @@ def expand_database(
                 "jerk_limit": float(found.jerk_limit),
                 "reference_rms_rad": float(found.reference_rms_rad),
                 "shape_rejections": int(found.shape_rejections),
+                "exploration_scale": float(found.exploration_scale),
+                "evaluation_rewards": [float(r) for r in found.evaluation_rewards],
             }
             state["history"] = state["history"] + [entry]
             stale = found.accepted
@@ -313,6 +347,7 @@ def expand_database(
                         executions=int(found.executions),
                         total_executions=int(state["total_executions"]),
                         added=sum(1 for e in state["history"] if e["accepted"]),
+                        done=len(state["history"]),
                     )
                 )
     finally:

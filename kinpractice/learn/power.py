@@ -17,7 +17,12 @@ exploration covariance is a free choice of PoWER, Kober & Peters 2011 section 3)
 
 where ``B`` is the set of the ``n_best`` rollouts with the highest rewards seen
 so far (all iterations, the current one included) and ``R_i >= 0`` is the
-return of rollout ``i``. The return for a terminal-reward task is the terminal
+return of rollout ``i`` (with ``h``: the importance weight
+``exp(-h (R_max - R_i) / (R_max - R_min))`` over ``B`` instead of ``R_i``, the
+exponentiated, min-max normalized transformation PI^2 applies to costs; a
+transformation of the returns is allowed by PoWER, which needs only weights
+that are non-negative and grow with the return, Kober & Peters 2011 section
+3). The return for a terminal-reward task is the terminal
 reward itself (the state-action value Q of Kober & Peters is the same for
 every time step). Because the offsets are taken relative to the *current*
 mean, the update equals the reward-weighted average of the kept rollouts,
@@ -73,6 +78,7 @@ class PoWER:
         rng: np.random.Generator | None = None,
         decay: float = 1.0,
         noise_matrix=None,
+        h: float | None = None,
     ) -> None:
         m = np.array(mean, dtype=float)
         if m.ndim != 1 or m.size == 0 or not np.all(np.isfinite(m)):
@@ -95,6 +101,9 @@ class PoWER:
                                  f"got shape {noise_matrix.shape}")
             if not np.all(np.isfinite(noise_matrix)):
                 raise ValueError("PoWER noise_matrix must be finite")
+        if h is not None and not (np.isfinite(h) and h > 0):
+            raise ValueError(f"PoWER h must be None or a positive number, got {h!r}")
+        self.h = None if h is None else float(h)
         self.noise_matrix = noise_matrix
         self._mean = m
         self.sigma = s
@@ -168,10 +177,20 @@ class PoWER:
         self._update()
         self.sigma = self.sigma * self.decay
 
-    def _update(self) -> None:
+    def importance_weights(self) -> np.ndarray:
+        """Weights of the kept rollouts in the update (best first): their rewards, or the exponentiated ones with ``h``."""
         rewards = np.array(self._rewards)
-        total = rewards.sum()
+        if self.h is None or rewards.size == 0 or rewards.max() <= 0.0:
+            return rewards
+        span = rewards.max() - rewards.min()
+        if span <= 0.0:
+            return np.ones_like(rewards)
+        return np.exp(-self.h * (rewards.max() - rewards) / span)
+
+    def _update(self) -> None:
+        weights = self.importance_weights()
+        total = weights.sum()
         if total <= 0.0:
             return
         offsets = np.array(self._thetas) - self._mean
-        self._mean = self._mean + rewards @ offsets / total
+        self._mean = self._mean + weights @ offsets / total

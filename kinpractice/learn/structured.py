@@ -65,11 +65,22 @@ from kinpractice.learn.pi2 import PI2, phase_basis
 from kinpractice.learn.power import PoWER
 from kinpractice.primitives import DMP
 
-__all__ = ["ACCEPTANCE_MODES", "StructuredSearchConfig", "SearchResult", "mean_squared_jerk", "structured_search",
+__all__ = ["ACCEPTANCE_MODES", "PRACTICE_ORDERS", "SEARCH_VARIANTS", "StructuredSearchConfig", "SearchResult", "mean_squared_jerk", "structured_search",
            "trajectory_costs"]
 
 #: How a search may accept a movement (see the module docstring).
 ACCEPTANCE_MODES = ("paper", "any-rollout")
+#: In which order an expansion practises its design points (``StructuredSearchConfig.order``).
+PRACTICE_ORDERS = ("sequence", "certain-first")
+#: Named settings of what the search takes from the structure (``kinpractice practice|reproduce --search``):
+#: "plain" is the search as the paper writes it, "informed" uses the generalizer's predictive std,
+#: exponentiated PoWER weights and the certain-first order (the exploration scaling by the
+#: predictive std, ``uncertainty_scaled``, is left out: on the synthetic reaching task it changed
+#: nothing measurable, 27.5 vs 25.9 executions at 16 queries).
+SEARCH_VARIANTS = {
+    "plain": {"power_h": None, "uncertainty_scaled": False, "order": "sequence"},
+    "informed": {"power_h": 10.0, "order": "certain-first"},
+}
 
 
 @dataclass
@@ -141,6 +152,37 @@ class StructuredSearchConfig:
     max_reference_rms_rad : float or None
         An accepted movement's RMS joint distance to ``G(q)`` on the
         normalized time grid, radians, may be at most this (None: not checked).
+    power_h : float or None
+        Sharpness of PoWER's exponentiated importance weights
+        (:class:`~kinpractice.learn.power.PoWER` ``h``); None: the rewards
+        themselves. Kept rollouts whose rewards all lie within a few
+        hundredths of each other (0.6-0.97 after one epoch of a pour) weigh
+        almost alike with raw rewards, so the step-5 movement lands near
+        their centroid, which is about ``G(q)`` again, while one of the
+        explored movements already reached the threshold.
+    uncertainty_scaled : bool
+        Scale all exploration (query, goal, duration and weights) by the
+        generalizer's relative predictive standard deviation at the target
+        over its mean over the query space (64 fixed Sobol points), clipped
+        to ``[uncertainty_floor, uncertainty_cap]``: where the examples
+        determine ``G`` better than on average, ``G(q)`` is closer to a
+        solution and a smaller step finds it; the ``*_noise`` values are the
+        exploration at a query of typical uncertainty. The ratio, not the
+        std itself, because the std's level depends on the fitted length
+        scales (on the synthetic reaching task 0.04-0.13 everywhere between
+        the demonstrations, on pouring 0.1-0.6). A generalizer without a
+        predictive distribution (LWR) explores with the full noise.
+    uncertainty_floor, uncertainty_cap : float
+        Bounds of that scale (an std ~0 at an example's query would stop
+        exploration altogether).
+    order : {"sequence", "certain-first"}
+        In which order :func:`~kinpractice.learn.expansion.expand_database`
+        practises the design points (the set stays the uniform design):
+        "sequence" the design's own order; "certain-first" always the
+        unfinished point where the generalizer's relative predictive std is
+        smallest (LWR: nearest to a query in the database), so each search
+        starts where ``G`` is best determined and the database grows
+        outwards from what it knows.
     """
 
     threshold: float = 0.9
@@ -164,6 +206,11 @@ class StructuredSearchConfig:
     acceptance: str = "paper"
     jerk_tolerance: float | None = 1.0
     max_reference_rms_rad: float | None = 0.25
+    power_h: float | None = None
+    uncertainty_scaled: bool = False
+    uncertainty_floor: float = 0.25
+    uncertainty_cap: float = 2.0
+    order: str = "sequence"
 
     def validate(self) -> None:
         if not (0.0 < self.threshold <= 1.0):
@@ -186,6 +233,14 @@ class StructuredSearchConfig:
             raise ValueError(f"min_duration must be positive seconds, got {self.min_duration!r}")
         if self.acceptance not in ACCEPTANCE_MODES:
             raise ValueError(f"acceptance must be one of {ACCEPTANCE_MODES}, got {self.acceptance!r}")
+        if self.power_h is not None and not (np.isfinite(self.power_h) and self.power_h > 0):
+            raise ValueError(f"power_h must be None or a positive number, got {self.power_h!r}")
+        if not (np.isfinite(self.uncertainty_floor) and 0.0 < self.uncertainty_floor <= 1.0):
+            raise ValueError(f"uncertainty_floor must be in (0, 1], got {self.uncertainty_floor!r}")
+        if not (np.isfinite(self.uncertainty_cap) and self.uncertainty_cap >= 1.0):
+            raise ValueError(f"uncertainty_cap must be a finite number >= 1, got {self.uncertainty_cap!r}")
+        if self.order not in PRACTICE_ORDERS:
+            raise ValueError(f"order must be one of {PRACTICE_ORDERS}, got {self.order!r}")
         for name in ("jerk_tolerance", "max_reference_rms_rad"):
             v = getattr(self, name)
             if v is not None and not (np.isfinite(v) and v > 0):
@@ -234,6 +289,9 @@ class SearchResult:
     shape_rejections : int
         Executions that reached the threshold but were not accepted because
         the movement was not similar to the database (jerk or distance).
+    exploration_scale : float
+        Factor the configured exploration was multiplied by (1 unless
+        ``uncertainty_scaled``).
     """
 
     accepted: bool
@@ -253,6 +311,7 @@ class SearchResult:
     jerk_limit: float = float("inf")
     reference_rms_rad: float = float("nan")
     shape_rejections: int = 0
+    exploration_scale: float = 1.0
 
 
 #: Fraction of a movement's normalized time left out at its start by :func:`mean_squared_jerk`.
@@ -375,6 +434,13 @@ def _noise_correlation_factor(n_basis: int, length: float) -> np.ndarray:
     return chol / np.linalg.norm(chol, axis=1, keepdims=True)
 
 
+def _uncertainty_probe(m: int) -> np.ndarray:
+    """64 fixed points spread over the unit query cube (scrambled Sobol, seed 0) where the typical predictive std is taken."""
+    from scipy.stats import qmc
+
+    return qmc.Sobol(d=m, scramble=True, seed=0).random_base2(6)
+
+
 def _per_dim(value, n: int, name: str) -> np.ndarray:
     v = np.asarray(value, dtype=float)
     if v.ndim == 0:
@@ -449,6 +515,13 @@ def _search(task, gen, q_target, cfg, seed, runner, callback) -> SearchResult:
     dmp0 = gen.to_dmp(params0, start)
     y_ref, _, dt_ref = _grid_rollout(dmp0, cfg.n_steps)
 
+    scale = 1.0
+    if cfg.uncertainty_scaled:
+        rel = gen.relative_std(q_target)
+        if rel is not None:
+            typical = float(np.mean(gen.relative_std(space.denormalize(_uncertainty_probe(m)))))
+            scale = float(np.clip(float(rel) / max(typical, 1e-12), cfg.uncertainty_floor, cfg.uncertainty_cap))
+
     rewards: list[float] = []
     evaluations: list[float] = []
     best: dict[str, Any] = {}
@@ -511,6 +584,7 @@ def _search(task, gen, q_target, cfg, seed, runner, callback) -> SearchResult:
             jerk_limit=float(jerk_limit),
             reference_rms_rad=float(best["reference_rms_rad"]),
             shape_rejections=int(shape_rejections[0]),
+            exploration_scale=float(scale),
         )
 
     # Step 1.
@@ -521,15 +595,15 @@ def _search(task, gen, q_target, cfg, seed, runner, callback) -> SearchResult:
 
     # PoWER over [q* (normalized), dg, dtau]; PI^2 over the weight offset dw.
     theta0 = np.concatenate([u_target, np.zeros(dof), [0.0]])
-    sigma = np.concatenate(
+    sigma = scale * np.concatenate(
         [_per_dim(cfg.query_noise, m, "query_noise"), _per_dim(cfg.goal_noise, dof, "goal_noise"), [cfg.duration_noise]]
     )
-    power = PoWER(theta0, sigma, n_best=cfg.n_best, rng=rng, decay=cfg.power_decay)
+    power = PoWER(theta0, sigma, n_best=cfg.n_best, rng=rng, decay=cfg.power_decay, h=cfg.power_h)
     power.tell(theta0, r0)
     rms_w = np.sqrt(np.mean(np.asarray(w0) ** 2, axis=1))
     template = gen.template_
     psi, phase = phase_basis(template.centers, template.widths, template.alpha_x, cfg.n_steps)
-    pi2 = PI2(np.zeros((dof, layout.n_basis)), cfg.weight_noise * rms_w, psi, phase, rng=rng,
+    pi2 = PI2(np.zeros((dof, layout.n_basis)), scale * cfg.weight_noise * rms_w, psi, phase, rng=rng,
               h=cfg.pi2_h, decay=cfg.pi2_decay)
 
     corr_factor = _noise_correlation_factor(layout.n_basis, cfg.weight_noise_correlation)
