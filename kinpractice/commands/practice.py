@@ -53,9 +53,10 @@ def add_search_options(parser: argparse.ArgumentParser) -> None:
                         help="which executions may be accepted: the step-5 evaluation only, in the paper's order "
                         "(default), or also an exploratory rollout that reaches the threshold")
     parser.add_argument("--search", choices=SEARCH_VARIANT_NAMES, default=None,
-                        help="'plain': the structured search with raw rewards as PoWER's weights, a constant "
-                        "exploration and the design's order; 'informed': exponentiated PoWER weights, exploration "
-                        "scaled by the GPR's predictive std, nearest-to-the-database first (default: the task's)")
+                        help="'plain': the structured search as the paper writes it (raw rewards as PoWER's "
+                        "weights, the design's order, weight exploration 0.02); 'informed': exponentiated PoWER "
+                        "weights, practice where the GPR's predictive std is smallest first (default: the task's; "
+                        "pouring: informed)")
     add_sensor_option(parser)
 
 

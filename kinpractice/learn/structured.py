@@ -73,12 +73,13 @@ ACCEPTANCE_MODES = ("paper", "any-rollout")
 #: In which order an expansion practises its design points (``StructuredSearchConfig.order``).
 PRACTICE_ORDERS = ("sequence", "certain-first")
 #: Named settings of what the search takes from the structure (``kinpractice practice|reproduce --search``):
-#: "plain" is the search as the paper writes it, "informed" uses the generalizer's predictive std,
-#: exponentiated PoWER weights and the certain-first order (the exploration scaling by the
+#: "plain" is the search as the paper writes it (with the library's default weight exploration),
+#: "informed" uses exponentiated PoWER weights and the generalizer's predictive std to order the
+#: practice (certain-first); a task's own step sizes stay as its ``search_config`` sets them (the exploration scaling by the
 #: predictive std, ``uncertainty_scaled``, is left out: on the synthetic reaching task it changed
 #: nothing measurable, 27.5 vs 25.9 executions at 16 queries).
 SEARCH_VARIANTS = {
-    "plain": {"power_h": None, "uncertainty_scaled": False, "order": "sequence"},
+    "plain": {"power_h": None, "uncertainty_scaled": False, "order": "sequence", "weight_noise": 0.02},
     "informed": {"power_h": 10.0, "order": "certain-first"},
 }
 

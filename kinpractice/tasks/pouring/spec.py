@@ -91,9 +91,22 @@ class PouringSpec(TaskSpec):
         return np.array([chain.fk(row)[0] for row in np.asarray(q, dtype=float)])
 
     def search_config(self, **overrides):
-        """Threshold R >= 0.95 (filling error plus spill within 0.01 l); budget 40 executions.
+        """Threshold R >= 0.95 (filling error plus spill within 0.01 l); budget 40 executions; the informed search.
 
-        The paper does not state its threshold. Measured with ``reproduce pouring
+        The informed search (``SEARCH_VARIANTS["informed"]``: PoWER's kept rollouts weighted by
+        exponentiated rewards, practice where the GPR is most certain first) without exploring the
+        DMP weights (``weight_noise = 0``: the query, goal and duration carry the exploration, so
+        PI^2 leaves the weights of ``G(q*)``). Chosen on the tuning seeds 100 and 101 only (noisy
+        sensors, paper's acceptance): at 3 queries of seed 100's demonstrations, failures counted
+        as the budget, the plain search needed 22.3 executions (2 of 3 accepted), exponentiated
+        weights 21.0 (3 of 3), and without the weight exploration 14.3 (3 of 3); in the expansion
+        of seed 101's database the first searches took 16 and 26 executions with the weight
+        exploration of 0.02, and 6, 11, 21, 1, 11 without. The weight exploration moves the pour
+        as much as the query does, and PI^2's update of it does not follow PoWER's update of the
+        query, so the evaluated movement of step 5 combined the two into a worse one.
+
+        Earlier protocol (ideal sensors, any-rollout acceptance, the plain search):
+        the paper does not state its threshold. Measured with ``reproduce pouring
         --quick`` (seed 0, 6 new movements, 4 test queries, 2 workers): at
         0.95, 6 of 6 accepted, 21.7 executions per accepted movement, mean
         filling error of GPR generalization 0.066 -> 0.033 l (LWR 0.036 ->
@@ -105,8 +118,10 @@ class PouringSpec(TaskSpec):
         and 0.043 -> 0.003 l spill.
         """
         from kinpractice.learn import StructuredSearchConfig
+        from kinpractice.learn.structured import SEARCH_VARIANTS
 
-        return StructuredSearchConfig(**{"threshold": 0.95, "max_executions": 40, **overrides})
+        return StructuredSearchConfig(**{"threshold": 0.95, "max_executions": 40, **SEARCH_VARIANTS["informed"],
+                                         "weight_noise": 0.0, **overrides})
 
     def render(self, task, query, out, seed: int = 0, fps: float = 10.0, width: int = 640, height: int = 480):
         """The teacher's pour at ``query`` as a GIF; summary: frames, the scale's reading (litres), seconds."""
