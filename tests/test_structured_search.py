@@ -423,3 +423,19 @@ def test_certain_first_practises_the_same_design_outwards_and_resumes(tmp_path, 
                         backend="serial")
     whole.close()
     resumed.close()
+
+
+def test_exponentiated_power_weights_need_fewer_executions_under_the_papers_acceptance(grid_demos):
+    gpr = GPRGeneralizer().fit(GRID, grid_demos)
+    queries = design_queries(TASK.query_space, 8, GRID, seed=11, min_distance=0.1)
+
+    def cost(**over):
+        cfg = StructuredSearchConfig(threshold=0.95, **over)
+        res = [structured_search(TASK, gpr, q, config=cfg, seed=0, backend="serial") for q in queries]
+        return np.mean([r.executions if r.accepted else cfg.max_executions for r in res]), sum(r.accepted for r in res)
+
+    plain, sharp = cost(), cost(power_h=10.0)
+    # Measured at these 8 queries (failures count the budget of 40), seeds 0-3: raw rewards 34.8, 29.5,
+    # 31.6, 33.5 executions (6, 7, 3, 4 accepted); h = 10: 17.9, 18.5, 20.6, 24.0 (8, 8, 5, 8). Asserted
+    # on seed 0 with room for numerical drift: at most 0.75 times the executions and no fewer accepted.
+    assert sharp[0] <= 0.75 * plain[0] and sharp[1] >= plain[1]
