@@ -321,10 +321,10 @@ def test_exploration_noise_columns_and_modes_need_a_task_that_offers_them():
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    "with the arm in the physics the demonstrated throw's ball falls onto the robot's upper arm "
-    "(ball_touched_arm = 1) and rolls off it, so the landing is not monotonic in the arm modes "
-    "(+-0.05 rad of shoulder yaw both turn it the same way; +0.1 rad exceeds the wrist's velocity "
-    "limit); the demonstrated throw has to be redesigned so the ball clears the arm"))
+    "the demonstrated throw's ball now clears the arm, but the throw sits between two cliffs: "
+    "+0.1 of elbow amplitude lags the elbow by 0.055 rad (> the task's 0.05: a failed throw) and "
+    "-0.05 drops the ball on the shoulder; +0.1 rad of shoulder yaw turns the landing by only "
+    "+0.04 rad (-0.1 rad: -0.16), so the modes are not the linear turn/lengthen this test asks"))
 def test_arm_modes_turn_and_lengthen_the_real_throw():
     # On the pybullet task: +0.1 rad of shoulder yaw turns the landing direction by
     # +0.20 rad (measured; -0.1 rad turns it by -0.08: the throw is not linear in the

@@ -40,12 +40,16 @@ __all__ = ["ThrowingSpec", "JointSpaceThrowing", "AIM_TOLERANCE_M", "DEMONSTRATI
 #: basket's inner radius; throws 0.01 rad apart scatter by about 1 cm).
 AIM_TOLERANCE_M = 0.05
 #: Basket positions of the demonstrations: corners of this box, (distance m, angle rad) low and high.
-#: Around where the unaimed flick lands (about 0.61 m, -0.06 rad, seed 0), where turning the shoulder
-#: turns the landing about one to one and a little more elbow swing throws farther (0.1 more: 0.96 m).
-DEMONSTRATION_BOX = ((0.5, -0.05), (0.75, 0.25))
+#: Around where the unaimed flick lands (about 0.76 m, 0.47 rad, seed 0), where turning the shoulder
+#: turns the landing a little less than one to one and a little more elbow swing throws farther (0.05
+#: more: 0.92 m). Less swing than the demonstration's drops the ball on the robot's own shoulder, so
+#: the box starts at the demonstration's distance.
+DEMONSTRATION_BOX = ((0.78, 0.3), (0.92, 0.7))
 #: The teacher's first guess: landing angle per radian of shoulder turn, landing distance (metres) per
 #: unit of added elbow swing, both measured on the unaimed flick (seed 0).
-AIM_GAIN = (1.0, 3.5)
+AIM_GAIN = (0.9, 3.2)
+#: Offsets of the aiming's coarse grid from its first guess: shoulder turns (rad) and added elbow swings.
+AIM_GRID = (np.array([0.0, -0.08, 0.08, -0.16, 0.16]), np.array([0.0, -0.02, 0.02, 0.04, -0.04]))
 #: Basis functions per joint of the demonstrations' DMPs.
 N_BASIS = 25
 #: A joint DMP is rolled out for this many tau: until its phase has decayed to exp(-3) and the arm
@@ -140,7 +144,7 @@ class ThrowingSpec(TaskSpec):
     paper = {"source": "the autoencoder paper (throwing), which the structured-exploration paper's approach "
                        "is applied to here"}
     #: Throws of the teacher's aiming at most.
-    aim_throws = 60
+    aim_throws = 80
 
     def make_task(self) -> JointSpaceThrowing:
         return JointSpaceThrowing()
@@ -207,10 +211,19 @@ class ThrowingSpec(TaskSpec):
         # First guess from the flick's landing and the gains of AIM_GAIN.
         x0 = np.array([(float(query[1]) - float(np.arctan2(land[1], land[0]))) / AIM_GAIN[0],
                        (float(query[0]) - float(np.hypot(*land))) / AIM_GAIN[1]])
-        simplex = np.array([x0, x0 + [0.05, 0.0], x0 + [0.0, 0.05]])
         if best["miss"] > AIM_TOLERANCE_M / 2:
-            minimize(miss, x0, method="Nelder-Mead",
-                     options={"initial_simplex": simplex, "maxfev": self.aim_throws - 1, "xatol": 0.002,
+            # A coarse grid around the first guess first: the landing map has cliffs (a flick
+            # with too little swing drops the ball on the shoulder, one with too much cannot be
+            # tracked), on which a simplex started at the guess alone gets stuck.
+            for a in x0[1] + AIM_GRID[1]:
+                for d in x0[0] + AIM_GRID[0]:
+                    if best["miss"] > AIM_TOLERANCE_M / 2:
+                        miss(np.array([d, a]))
+        if best["miss"] > AIM_TOLERANCE_M / 2:
+            start = best["x"]
+            simplex = np.array([start, start + [0.03, 0.0], start + [0.0, 0.015]])
+            minimize(miss, start, method="Nelder-Mead",
+                     options={"initial_simplex": simplex, "maxfev": self.aim_throws - count["n"], "xatol": 0.002,
                               "fatol": AIM_TOLERANCE_M / 10})
         if best["miss"] > AIM_TOLERANCE_M:
             raise ValueError(f"the teacher cannot aim at {np.round(query, 3).tolist()} (distance m, angle rad): "

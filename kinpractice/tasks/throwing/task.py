@@ -48,8 +48,7 @@ class ThrowingTask:
     angle_range_rad : (float, float)
         Query bounds of the basket direction, radians (0 ahead, + to the left).
         The defaults cover where the arm's throws land: the demonstration (with the
-        arm in the physics) at about 0.66 m, -0.2 to 0.1 rad depending on the ball's
-        placement (it rolls off the upper arm), its variations to either side.
+        arm in the physics) at about 0.79 m, 0.47 rad (seed 0), its variations to either side.
     ik_rate_hz : float
         IK samples per second of the tool path.
     velocity_margin : float

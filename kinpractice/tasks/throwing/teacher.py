@@ -65,12 +65,20 @@ class ThrowDemonstration:
 #: Joint angles (rad) at the start of the demonstrated throw: upper arm hanging and
 #: rolled so the elbow bends backwards-up; forearm and spoon pointing back, cup level.
 DEMO_Q_START = np.array([-0.5, 0.1, -2.35, -1.4, 0.0, 0.0, 0.0])
-#: ... and at its end: the elbow flexed, forearm and spoon pointing up and back.
-DEMO_Q_END = np.array([-0.5, 0.1, -2.35, -2.25, 0.0, 0.0, 0.0])
+#: ... and at its end: the elbow flexed almost to its limit (-2.356 rad), forearm and spoon
+#: pointing up and back. The swing sets whether the ball clears the robot's own shoulder: the
+#: ball flies forward over it, and with the earlier end at -2.25 rad it is released going
+#: almost straight up and drops on the shoulder; at -2.3 rad it is released
+#: at 2.8 m/s and lands 0.76 m away, clear of the arm.
+DEMO_Q_END = np.array([-0.5, 0.1, -2.35, -2.3, 0.0, 0.0, 0.0])
 #: Duration of the demonstrated flick, seconds, and the still hold after it. The arm's
-#: elbow motor (17.9 N m) saturates in the flick: at 0.45 s the arm lags its path by
-#: 0.11 rad, at 0.50 s by 0.048 rad, at 0.525 s (126 steps) by 0.025 rad.
-DEMO_FLICK_S = 0.525
+#: elbow motor (17.9 N m) saturates in the flick: a faster flick lags its path by more
+#: than the task's 0.05 rad (0.51 s: 0.059 rad), a slower one drops the ball on the
+#: shoulder (0.55 s). 129 steps (0.5375 s) lag by 0.015-0.03 rad; with the teacher's hand
+#: variation of seed 2 this flick still drops the ball on the shoulder (128 steps clear it,
+#: but fail more often under exploration). Flick and hold are whole steps, so the
+#: recording lasts exactly the DMP's tau.
+DEMO_FLICK_S = 129 / 240
 DEMO_HOLD_S = 0.25
 
 
