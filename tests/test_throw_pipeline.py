@@ -133,7 +133,9 @@ def test_reproduce_pipeline_tiny_writes_summary_and_figures(tmp_path):
     from kinpractice.experiments.latent_reproduction import ReproduceSizes, reproduce_latent
 
     sizes = ReproduceSizes(database_sizes=(10, 20), latent_sizes=(2, 3), n_test=8, training=TINY_TRAINING,
-                           model_latent_dim=2, model_training_throws=20, n_runs=2, n_iterations=3)
+                           model_latent_dim=2, model_training_throws=20, n_runs=2, n_iterations=3, n_targets=8,
+                           study_seeds=(0, 1), tuning_factors=(0.5, 2.0), tuning_runs=2, tuning_iterations=3,
+                           spread_samples=2)
     cfg = C.CollectConfig(iterations_per_target=4, batch_targets=2)
     setup = TL.synthetic_latent_setup()
     summary = reproduce_latent(setup, tmp_path / "rep", sizes, collect=cfg)

@@ -195,17 +195,17 @@ def test_reward_systems_on_hand_made_errors():
     assert exact_reward(0.3, 0.4) == pytest.approx(np.exp(-1.0))
     assert exact_reward(-0.3, 0.4) == exact_reward(0.3, -0.4)
     assert grade(0.05, 0.0, hit=True) == 4
-    assert [grade(e, 0.0, False) for e in (0.1, 0.45, 0.8, 1.3)] == [3, 2, 1, 0]
-    assert unsigned_reward(-0.45, 0.0, False) == unsigned_reward(0.45, 0.0, False) == 0.5
-    sg = signed_grade(-0.45, 0.2, False, basket_radius_m=0.15)
+    assert [grade(e, 0.0, False) for e in (0.1, 0.25, 0.4, 0.5)] == [3, 2, 1, 0]
+    assert unsigned_reward(-0.25, 0.0, False) == unsigned_reward(0.25, 0.0, False) == 0.5
+    sg = signed_grade(-0.2, 0.16, False, basket_radius_m=0.15)
     assert sg == SignedGrade(grade=2, downrange_direction=-1, lateral_direction=1)
     assert signed_grade(0.1, -0.1, False, 0.15).downrange_direction == 0
-    assert reward_for("signed", -0.45, 0.2, False, 0.15) == sg.power_reward == 0.5
-    assert signed_error_estimate(SignedGrade(3, 1, 0), 1.5) == pytest.approx([0.15, 0.0])
-    # Regula falsi between a short (-0.45 m estimate) and a long (+0.15 m) throw.
+    assert reward_for("signed", -0.2, 0.16, False, 0.15) == sg.power_reward == 0.5
+    assert signed_error_estimate(SignedGrade(3, 1, 0), 1.5) == pytest.approx([0.1, 0.0])
+    # Regula falsi between a short (-0.25 m estimate) and a long (+0.1 m) throw: 0.25 / 0.35 of the way.
     theta = bracketing_proposal([[0.0], [1.0], [4.0]], [SignedGrade(2, -1, 0), SignedGrade(3, 1, 0),
                                                         SignedGrade(0, -1, 0)])
-    assert theta == pytest.approx([0.75])
+    assert theta == pytest.approx([0.25 / 0.35])
     assert bracketing_proposal([[0.0]], [SignedGrade(2, -1, 0)]) is None
 
 

@@ -35,7 +35,7 @@ import numpy as np
 from kinpractice.latent.setup import ExplorationConfig
 
 __all__ = ["COLLECT_STATE", "CollectConfig", "collect_rollouts", "collected_vectors", "collected_outcome_points",
-           "collection_convergence", "collect_targets", "target_box", "start_movement", "check_box"]
+           "collection_convergence", "collected_groups", "failure_kind", "collect_targets", "target_box", "start_movement", "check_box"]
 
 #: Name of the collection's entry in the database's state table and ``extra["experiment"]`` of its roll-outs.
 COLLECT_STATE = "latent_collect"
@@ -258,28 +258,60 @@ def collected_outcome_points(setup, kb) -> np.ndarray:
     return np.array([np.full(k, np.nan) if p is None else np.asarray(p, dtype=float) for p in pts]).reshape(-1, k)
 
 
-def collection_convergence(setup, kb) -> dict[str, Any]:
+def failure_kind(reason: str) -> str:
+    """The kind of a failure reason: its text up to the first digit, colon or parenthesis, so
+    reasons that differ only in their numbers (which joint, by how much) count together."""
+    import re
+
+    head = re.split(r"[0-9:(=]", str(reason), maxsplit=1)[0].strip(" ,;.-")
+    return head or str(reason)
+
+
+def collection_convergence(setup, kb, must_learn_error: float = 0.2) -> dict[str, Any]:
     """How the collection's PoWER fared per target: did it learn to succeed there?
 
+    A target counts as *learned* when a roll-out succeeded within its budget and its first,
+    unmodified roll-out missed by more than ``must_learn_error`` (the setup's error unit): a
+    target the start movement already reaches teaches nothing about learning.
+
     Returns ``{"targets": [{"target", "query", "rollouts", "hits", "first_hit", "hits_last_5",
-    "start_error", "best_error", "last_error", "failures"}], "targets_with_hit",
-    "targets_hit_in_last_5", "n_targets", "rollouts", "hits", "failures", "error_unit"}``
-    (errors in the setup's unit, None for a failed roll-out; ``first_hit`` 1-based).
+    "start_error", "best_error", "last_error", "failures", "must_learn"}], "targets_with_hit",
+    "targets_hit_in_last_5", "must_learn_error", "targets_to_learn", "targets_learned",
+    "n_targets", "rollouts", "hits", "failures", "failure_fraction", "failures_by_reason",
+    "error_unit"}`` (errors in the setup's unit, None for a failed roll-out; ``first_hit``
+    1-based; a target whose first roll-out failed must be learned).
     """
     by: dict[int, list] = {}
     for m in _collected(kb, setup.name):
         by.setdefault(int(m.extra["target_index"]), []).append(m)
     rows = []
+    reasons: dict[str, int] = {}
     for j, ms in sorted(by.items()):
         hits = [bool(setup.success(float(m.reward or 0.0), m.measurements)) and "failure" not in m.extra for m in ms]
         errs = [None if "failure" in m.extra else setup.error(m.measurements) for m in ms]
         ok = [e for e in errs if e is not None]
+        for m in ms:
+            if "failure" in m.extra:
+                kind = failure_kind(m.extra["failure"])
+                reasons[kind] = reasons.get(kind, 0) + 1
+        must = errs[0] is None or errs[0] > must_learn_error
         rows.append({"target": j, "query": [float(v) for v in ms[0].query], "rollouts": len(ms), "hits": sum(hits),
                      "first_hit": hits.index(True) + 1 if any(hits) else None, "hits_last_5": sum(hits[-5:]),
                      "start_error": errs[0], "best_error": min(ok) if ok else None, "last_error": errs[-1],
-                     "failures": sum("failure" in m.extra for m in ms)})
+                     "failures": sum("failure" in m.extra for m in ms), "must_learn": bool(must)})
+    n_roll = sum(r["rollouts"] for r in rows)
+    n_fail = sum(r["failures"] for r in rows)
     return {"targets": rows, "n_targets": len(rows), "error_unit": setup.error_unit,
             "targets_with_hit": sum(r["first_hit"] is not None for r in rows),
             "targets_hit_in_last_5": sum(r["hits_last_5"] > 0 for r in rows),
-            "rollouts": sum(r["rollouts"] for r in rows), "hits": sum(r["hits"] for r in rows),
-            "failures": sum(r["failures"] for r in rows)}
+            "must_learn_error": float(must_learn_error),
+            "targets_to_learn": sum(r["must_learn"] for r in rows),
+            "targets_learned": sum(r["must_learn"] and r["first_hit"] is not None for r in rows),
+            "rollouts": n_roll, "hits": sum(r["hits"] for r in rows), "failures": n_fail,
+            "failure_fraction": n_fail / n_roll if n_roll else 0.0,
+            "failures_by_reason": dict(sorted(reasons.items(), key=lambda kv: -kv[1]))}
+
+
+def collected_groups(kb, task_name: str) -> np.ndarray:
+    """Target index (n,) of each collected roll-out, in schedule order (the study's groups)."""
+    return np.array([int(m.extra["target_index"]) for m in _collected(kb, task_name)], dtype=int)

@@ -19,7 +19,7 @@ import numpy as np
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["study_autoencoder", "study_findings", "train_latent_model", "load_latent_model"]
+__all__ = ["study_autoencoder", "study_findings", "settles_at", "pca_spectrum", "PLATEAU_REL_TOL", "train_latent_model", "load_latent_model"]
 
 
 def _positive_int(value, name: str) -> int:
@@ -28,16 +28,43 @@ def _positive_int(value, name: str) -> int:
     return int(value)
 
 
-def study_findings(table: dict[str, Any], tolerance: float = 1.5) -> dict[str, Any]:
+#: An error has settled at x (a database size, or L) when no larger x of the table lowers it by
+#: more than this fraction: E(x') >= (1 - PLATEAU_REL_TOL) E(x) for every x' > x.
+PLATEAU_REL_TOL = 0.10
+
+
+def settles_at(xs, values, rel_tol: float = PLATEAU_REL_TOL) -> dict[str, Any]:
+    """Where a curve E(x) settles by the plateau criterion (:data:`PLATEAU_REL_TOL`).
+
+    Returns ``{"settles_at", "settled", "rel_tol"}``: ``settles_at`` the smallest x after which no
+    larger x lowers the error by more than ``rel_tol``; only the last x qualifying says nothing
+    (the curve may still fall beyond the table), so then ``settled`` is False and ``settles_at`` None.
+    Missing (None / NaN) values are skipped.
+    """
+    pts = [(x, float(v)) for x, v in zip(xs, values) if v is not None and np.isfinite(v)]
+    out = {"settles_at": None, "settled": False, "rel_tol": float(rel_tol)}
+    for i, (x, v) in enumerate(pts[:-1]):
+        if all(w >= (1.0 - rel_tol) * v for _, w in pts[i + 1:]):
+            out.update(settles_at=x, settled=True)
+            break
+    return out
+
+
+def study_findings(table: dict[str, Any], rel_tol: float = PLATEAU_REL_TOL) -> dict[str, Any]:
     """Where the reconstruction error of each model settles, read off the study table.
 
-    For each model and error, with E(n, L) the table's error:
+    For each model and error, with E(n, L) the table's error (mean over training seeds):
 
-    - ``database_size``: the smallest n with median_L E(n, L) <= tolerance * median_L E(n_max, L);
-    - ``latent_dim``: at the largest database, the smallest L with E(n_max, L) <= tolerance * min_L E(n_max, L).
+    - ``database_size``: :func:`settles_at` over n of median_L E(n, L), and of E(n, L) per L;
+    - ``latent_dim``: :func:`settles_at` over L of E(n_max, L), at the largest database.
+
+    The mean throw (L = 0) gets the database-size criterion alone. ``autoencoder_vs_pca``
+    lists, per L at the largest database, the autoencoder's error over PCA's (below 1: better).
     """
-    out: dict[str, Any] = {"tolerance": tolerance}
+    out: dict[str, Any] = {"rel_tol": rel_tol,
+                           "criterion": "smallest x after which no larger x lowers the error by more than rel_tol"}
     sizes, Ls = table["database_sizes"], table["latent_sizes"]
+    grids: dict[str, dict[str, np.ndarray]] = {}
     for model in sorted({r["model"] for r in table["rows"]}):
         entry = {}
         for key in ("position_mse_m2", "orientation_mse_rad2"):
@@ -45,39 +72,48 @@ def study_findings(table: dict[str, Any], tolerance: float = 1.5) -> dict[str, A
             for r in table["rows"]:
                 if r["model"] == model and r.get(key) is not None:
                     grid[sizes.index(r["database_size"]), Ls.index(r["latent_dim"])] = r[key]
-            med = np.nanmedian(grid, axis=1) if np.isfinite(grid).any() else np.full(len(sizes), np.nan)
-            last = grid[-1]
-            settle_n = next((s for s, m in zip(sizes, med) if np.isfinite(m) and m <= tolerance * med[-1]), None)
-            best = np.nanmin(last) if np.isfinite(last).any() else np.nan
-            settle_L = next((L for L, e in zip(Ls, last) if np.isfinite(e) and e <= tolerance * best), None)
-            entry[key] = {"database_size": settle_n, "latent_dim": settle_L,
-                          "median_over_L_by_size": [None if not np.isfinite(m) else float(m) for m in med],
-                          "largest_database_by_L": [None if not np.isfinite(e) else float(e) for e in last]}
+            grids.setdefault(model, {})[key] = grid
+            med = [float(np.nanmedian(row)) if np.isfinite(row).any() else None for row in grid]
+            last = [None if not np.isfinite(e) else float(e) for e in grid[-1]]
+            entry[key] = {"database_size": settles_at(sizes, med, rel_tol),
+                          "database_size_by_L": {str(L): settles_at(sizes, grid[:, j], rel_tol)["settles_at"]
+                                                 for j, L in enumerate(Ls)},
+                          "latent_dim": settles_at(Ls, last, rel_tol),
+                          "median_over_L_by_size": med, "largest_database_by_L": last}
         out[model] = entry
+    if table.get("mean_throw"):
+        out["mean_throw"] = {key: {"database_size": settles_at(sizes, [b[key] for b in table["mean_throw"]], rel_tol),
+                                   "by_size": [b[key] for b in table["mean_throw"]]}
+                             for key in ("position_mse_m2", "orientation_mse_rad2")}
+    if "autoencoder" in grids and "pca" in grids:
+        out["autoencoder_vs_pca"] = {
+            key: {str(L): (None if not (np.isfinite(a) and np.isfinite(p) and p > 0) else float(a / p))
+                  for L, a, p in zip(Ls, grids["autoencoder"][key][-1], grids["pca"][key][-1])}
+            for key in ("position_mse_m2", "orientation_mse_rad2")}
     return out
 
 
-def _mean_movement_baseline(table: dict[str, Any], thetas: np.ndarray, rollout, seed: int) -> list[dict]:
-    """The L = 0 model: every held-out movement "reconstructed" as the mean of the training movements.
+def pca_spectrum(thetas: np.ndarray) -> dict[str, Any]:
+    """Explained-variance ratios of the standardized vectors (each entry shifted to mean 0 and
+    scaled to unit variance; entries that never vary are left out), all components.
 
-    Same split as :func:`~kinpractice.latent.study.reconstruction_study` (test = first
-    ``n_test`` of ``default_rng(seed).permutation(n)``, training = the first
-    ``database_size`` of the rest) and the same errors (m^2, rad^2). A model whose error
-    is not below this keeps nothing of the movements but their mean.
+    If a few components held the bulk of the variance, the database would be low-dimensional
+    by construction (e.g. explored along a few hand-designed directions).
     """
-    from kinpractice.latent.study import trajectories
-    from kinpractice.primitives.quaternion import qangle
-
-    order = np.random.default_rng(seed).permutation(len(thetas))
-    test, pool = thetas[order[: table["n_test"]]], thetas[order[table["n_test"]:]]
-    p, q = trajectories(rollout, test)
-    out = []
-    for size in table["database_sizes"]:
-        pm, qm = trajectories(rollout, pool[:size].mean(axis=0, keepdims=True))
-        out.append({"database_size": int(size),
-                    "position_mse_m2": float(np.mean(np.sum((p - pm) ** 2, axis=-1))),
-                    "orientation_mse_rad2": float(np.mean(qangle(q, np.broadcast_to(qm, q.shape)) ** 2))})
-    return out
+    X = np.asarray(thetas, dtype=float)
+    if X.ndim != 2 or len(X) < 2:
+        raise ValueError(f"a PCA spectrum needs at least 2 vectors (n, D), got shape {X.shape}")
+    std = X.std(axis=0)
+    varying = std > 1e-12 * max(1.0, float(np.abs(X).max()))
+    Z = (X[:, varying] - X[:, varying].mean(axis=0)) / std[varying]
+    sv = np.linalg.svd(Z, compute_uv=False)
+    var = sv**2
+    ratio = var / var.sum()
+    cum = np.cumsum(ratio)
+    return {"explained_variance_ratio": [float(v) for v in ratio],
+            "cumulative": {str(k): float(cum[min(k, len(cum)) - 1]) for k in (1, 2, 4, 10)},
+            "components_for_90_percent": int(np.searchsorted(cum, 0.9) + 1),
+            "varying_entries": int(varying.sum()), "entries": int(X.shape[1]), "vectors": int(len(X))}
 
 
 def study_autoencoder(
@@ -91,34 +127,33 @@ def study_autoencoder(
     seed: int = 0,
     training: dict[str, Any] | None = None,
     progress: Callable[[dict[str, Any]], None] | None = None,
+    groups=None,
+    training_seeds=None,
 ) -> dict[str, Any]:
     """Fig. 3: run the reconstruction study, write ``study.json`` and the figures into ``out_dir``.
 
     ``thetas`` (n, D) are the collected vectors, ``layout`` their layout (the
-    setup's ``trajectory(layout)`` turns a vector into its tool trajectory).
-    Files: ``study.json`` (the table of
-    :func:`~kinpractice.latent.study.reconstruction_study` plus ``findings``
-    from :func:`study_findings`), ``autoencoder_position_mse.png``,
-    ``autoencoder_orientation_mse.png``, ``pca_position_mse.png``,
-    ``pca_orientation_mse.png`` (heat maps, database size x L) and
-    ``ae_vs_pca.png`` (error against L at the largest database). Returns the table.
+    setup's ``trajectory(layout)`` turns a vector into its tool trajectory);
+    ``groups`` the target of each (the test throws are then whole held-out targets) and
+    ``training_seeds`` the seeds of the training subsets and networks
+    (:func:`~kinpractice.latent.study.reconstruction_study`).
+    Files: ``study.json`` (the table plus ``findings`` from :func:`study_findings`),
+    ``autoencoder_position_mse.png``, ``autoencoder_orientation_mse.png``,
+    ``pca_position_mse.png``, ``pca_orientation_mse.png`` (heat maps, database size x L) and
+    ``ae_vs_pca.png`` (error against L at the largest database, the mean throw as a line).
+    Returns the table.
     """
-    from kinpractice.latent import PCABaseline
     from kinpractice.latent.study import plot_ae_vs_pca, plot_study_heatmaps, reconstruction_study, save_table
 
     out = Path(out_dir)
     thetas = np.asarray(thetas, dtype=float)
     rollout = setup.trajectory(layout)
     table = reconstruction_study(thetas, rollout, database_sizes=database_sizes, latent_sizes=latent_sizes,
-                                 n_test=n_test, seed=seed, training=training, progress=progress)
+                                 n_test=n_test, seed=seed, training=training, progress=progress, groups=groups,
+                                 training_seeds=training_seeds)
     table["findings"] = study_findings(table)
-    # How concentrated the database's variance is: if the first few principal axes of the
-    # standardized vectors hold little of it, the exploration noise dominates the database
-    # and no L-dimensional code can keep what decides the outcome.
-    k = int(min(10, thetas.shape[0], thetas.shape[1]))
-    table["findings"]["pca_explained_variance_ratio_all_throws"] = \
-        PCABaseline(latent_dim=k).fit(thetas).explained_variance_ratio_.tolist()
-    table["findings"]["mean_throw_baseline"] = _mean_movement_baseline(table, thetas, rollout, seed)
+    table["findings"]["pca_spectrum_all_throws"] = pca_spectrum(thetas)
+    table["findings"]["mean_throw_baseline"] = table["mean_throw"]
     table["task"] = setup.name
     table["layout"] = dict(layout)
     if "tau" in layout:

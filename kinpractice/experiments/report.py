@@ -142,7 +142,8 @@ def _learning_table(summary: Mapping[str, Any]) -> str:
     if not isinstance(learning, Mapping) or not learning:
         return ""
     cols = ("runs", "runs_with_hit", "mean_throws_to_first_hit", "std_throws_to_first_hit",
-            "mean_throws_to_first_hit_misses_as_budget_plus_1", "initial_error", "final_error", "best_error",
+            "mean_throws_to_first_hit_misses_as_budget_plus_1", "std_throws_to_first_hit_misses_as_budget_plus_1",
+            "initial_error", "final_error", "best_error",
             "error_unit", "failed_throws")
     out = ["<h3>Learning per space and reward</h3>", "<table><tr><th>space</th><th>reward</th>"]
     out += [f"<th>{html.escape(c.replace('_', ' '))}</th>" for c in cols]
@@ -154,6 +155,82 @@ def _learning_table(summary: Mapping[str, Any]) -> str:
             out.append("</tr>")
     out.append("</table>")
     return "\n".join(out)
+
+
+def _table(title: str, header: list[str], rows: list[list[Any]], note: str = "") -> str:
+    out = [f"<h3>{html.escape(title)}</h3>"]
+    if note:
+        out.append(f"<p>{html.escape(note)}</p>")
+    out.append("<table><tr>" + "".join(f"<th>{html.escape(h)}</th>" for h in header) + "</tr>")
+    for r in rows:
+        out.append("<tr>" + "".join(f'<td class="num">{html.escape(_fmt(v))}</td>' for v in r) + "</tr>")
+    out.append("</table>")
+    return "\n".join(out)
+
+
+def _collection_table(summary: Mapping[str, Any]) -> str:
+    c = summary.get("collection")
+    if not isinstance(c, Mapping) or "targets_learned" not in c:
+        return ""
+    spec = _get(c, "pca_spectrum", "cumulative") or {}
+    rows = [["targets", c.get("targets")],
+            [f"targets whose first throw missed by more than {_fmt(c.get('must_learn_error'))}",
+             c.get("targets_to_learn")],
+            ["... of them learned (a hit within the budget)", c.get("targets_learned")],
+            ["roll-outs stored", c.get("done")], ["hits", c.get("hits")], ["failed throws", c.get("failures")],
+            ["failure fraction", c.get("failure_fraction")]]
+    rows += [[f"failures: {k}", v] for k, v in (c.get("failures_by_reason") or {}).items()]
+    rows += [[f"PCA of the standardized vectors: variance in the first {k} components", v] for k, v in spec.items()]
+    ratios = _get(c, "pca_spectrum", "explained_variance_ratio") or []
+    rows.append(["explained-variance ratios, first 10", ", ".join(f"{v:.3f}" for v in ratios[:10])])
+    return _table("Roll-out database", ["quantity", "value"], rows)
+
+
+def _study_table(summary: Mapping[str, Any]) -> str:
+    study = summary.get("study")
+    if not isinstance(study, Mapping) or "table" not in study:
+        return ""
+    rows = [[r["model"], r["database_size"], r["latent_dim"], r.get("position_mse_m2"), r.get("position_mse_m2_std"),
+             r.get("orientation_mse_rad2"), r.get("orientation_mse_rad2_std")] for r in study["table"]]
+    note = (f"Test throws: {study.get('n_test')} throws of the held-out targets {study.get('test_targets')} "
+            f"(split {study.get('split')}); mean and spread over training seeds {study.get('training_seeds')}. "
+            "mean_throw: every test throw replaced by the mean training throw.")
+    return _table("Reconstruction study (Fig. 3)", ["model", "database size", "L", "position MSE (m^2)", "std",
+                                                    "orientation MSE (rad^2)", "std"], rows, note)
+
+
+def _tuning_table(summary: Mapping[str, Any]) -> str:
+    tuning = summary.get("tuning")
+    if not isinstance(tuning, Mapping) or "spaces" not in tuning:
+        return ""
+    spread = tuning.get("landing_spread") or {}
+    rows = []
+    for space, t in tuning["spaces"].items():
+        shifts = {s["factor"]: s for s in spread.get(space, [])}
+        for g in t["grid"]:
+            sp = shifts.get(g["factor"], {})
+            rows.append([space, g["factor"], json.dumps(g["step"]), g["mean_censored"], g["runs_with_hit"],
+                         g["failed_throws"], sp.get("mean_shift"), sp.get("failed"),
+                         "chosen" if g["factor"] == t["chosen_factor"] else ""])
+    matched = tuning.get("spread_matched") or {}
+    note = (f"Same grid of factors and budget ({_fmt(tuning.get('budget_rollouts_per_space'))} roll-outs) for each "
+            f"space, reward {tuning.get('reward')}, tuning seed {tuning.get('seed')}, {len(tuning.get('targets', []))} "
+            "tuning targets away from the evaluation targets; score: mean throws to first hit, misses as budget + 1. "
+            f"Latent factor matching the tuned CDMP step's landing spread: {_fmt(matched.get('factor'))}"
+            f"{' (clamped to the grid)' if matched.get('clamped') else ''}.")
+    return _table("Step tuning", ["space", "factor", "step", "score", "runs with hit", "failed throws",
+                                  "landing shift of one sample", "failed samples", ""], rows, note)
+
+
+def _paired_table(summary: Mapping[str, Any]) -> str:
+    paired = summary.get("paired_differences")
+    if not isinstance(paired, Mapping) or not paired:
+        return ""
+    rows = [[reward, name.replace("_minus_", " - "), d["n"], d["mean"], d["ci_low"], d["ci_high"]]
+            for reward, per in paired.items() for name, d in per.items()]
+    return _table("Paired differences of throws to first hit", ["reward", "comparison", "pairs", "mean",
+                                                                 "95 % CI low", "95 % CI high"], rows,
+                  "Paired over the same target and run seed; misses counted as budget + 1; Student-t interval.")
 
 
 def _evaluation_table(summary: Mapping[str, Any]) -> str:
@@ -265,9 +342,12 @@ def write_report(summary: Mapping[str, Any], figures: Mapping[str, Any] | Iterab
         parts.append("<p>The paper's statements:</p><ul>")
         parts += [f"<li>{html.escape(k)}: {html.escape(v)}</li>" for k, v in claims.items()]
         parts.append("</ul>")
+    parts += [_collection_table(summary), _study_table(summary)]
     if isinstance(summary.get("study"), (str, Mapping, list)):
-        parts += ["<h3>Reconstruction study findings</h3>", _kv_table(summary["study"])]
-    parts += [_evaluation_table(summary), _learning_table(summary)]
+        study = summary["study"]
+        findings = study.get("findings", study) if isinstance(study, Mapping) else study
+        parts += ["<h3>Reconstruction study findings</h3>", _kv_table(findings)]
+    parts += [_evaluation_table(summary), _tuning_table(summary), _learning_table(summary), _paired_table(summary)]
     parts.append("<h2>Figures</h2>")
     parts += [_figure_html(name, path) for name, path in resolved] or ["<p>No figures.</p>"]
     parts += ["<h2>Settings of this run</h2>", _kv_table(_settings(summary))]

@@ -34,7 +34,7 @@ from kinpractice.primitives.quaternion import qangle
 from .autoencoder import Autoencoder
 from .pca import PCABaseline
 
-__all__ = ["reconstruction_study", "trajectories", "cartesian_dmp_rollout", "CartesianDMPRollout", "plot_study_heatmaps", "plot_ae_vs_pca", "save_table"]
+__all__ = ["reconstruction_study", "held_out_split", "trajectories", "cartesian_dmp_rollout", "CartesianDMPRollout", "plot_study_heatmaps", "plot_ae_vs_pca", "save_table"]
 
 TABLE_FORMAT = "kinpractice.latent.reconstruction_study"
 DEFAULT_DATABASE_SIZES = (25, 50, 100, 200, 400, 800)
@@ -127,6 +127,37 @@ def _clip_sizes(sizes: Iterable[int], available: int) -> list[int]:
     return out
 
 
+def held_out_split(n: int, n_test: int, seed: int, groups=None) -> tuple[np.ndarray, np.ndarray]:
+    """``(test indices, pool indices)`` of ``n`` vectors.
+
+    Without ``groups``: the first ``n_test`` of ``default_rng(seed).permutation(n)`` are the
+    test vectors, the rest (in that order) the pool. With ``groups`` (one label per vector, e.g.
+    the target it was learned at): whole groups are held out, in the order of a seeded
+    permutation of the labels, until at least ``n_test`` vectors are held out; the pool is every
+    vector of the other groups (in index order). No test vector then shares a group with a
+    training vector, so a model cannot score by remembering throws of the same target.
+    """
+    if groups is None:
+        order = np.random.default_rng(seed).permutation(n)
+        return order[:n_test], order[n_test:]
+    groups = np.asarray(groups)
+    if groups.shape != (n,):
+        raise ValueError(f"groups must hold one label per vector ({n}), got shape {groups.shape}")
+    labels = np.unique(groups)
+    test_labels = []
+    count = 0
+    for g in np.random.default_rng(seed).permutation(labels):
+        if count >= n_test:
+            break
+        test_labels.append(g)
+        count += int(np.sum(groups == g))
+    held = np.isin(groups, test_labels)
+    if held.all():
+        raise ValueError(f"holding out {n_test} vectors by group leaves no training data ({len(labels)} groups); "
+                         "lower n_test or collect more targets")
+    return np.flatnonzero(held), np.flatnonzero(~held)
+
+
 def reconstruction_study(
     X,
     decode_rollout: Rollout,
@@ -138,6 +169,8 @@ def reconstruction_study(
     hidden: Sequence[int] = (100, 50),
     training: dict[str, Any] | None = None,
     progress: Callable[[dict[str, Any]], None] | None = None,
+    groups=None,
+    training_seeds: Sequence[int] | None = None,
 ) -> dict[str, Any]:
     """Run the Fig. 3 study and return a JSON-able table.
 
@@ -150,24 +183,33 @@ def reconstruction_study(
         ``batch`` method ((B, D) -> (B, T, 3), (B, T, 4)), that is used instead, e.g.
         :class:`CartesianDMPRollout` from :func:`cartesian_dmp_rollout`.
     database_sizes : sequence of int
-        Training-set sizes; sizes above the pool (n - n_test) are clipped to it.
+        Training-set sizes; sizes above the pool are clipped to it.
     latent_sizes : sequence of int
         Values of L (the paper: 2..10).
     n_test : int
-        Held-out vectors, drawn once with ``seed``.
+        Held-out vectors (at least this many with ``groups``), drawn once with ``seed``
+        (:func:`held_out_split`).
     models : sequence of {"autoencoder", "pca"}
     training : dict or None
         Keyword arguments of :meth:`Autoencoder.fit` (defaults ``DEFAULT_TRAINING``).
     progress : callable or None
         Called after each fitted model with ``{"done", "total", "model", "database_size", "latent_dim", ...}``.
+    groups : array_like (n,) or None
+        Label of each vector (the target it was learned at); the test set is whole groups.
+    training_seeds : sequence of int or None
+        Each seed s draws its own order of the pool (nested subsets within a seed) and
+        initializes the autoencoder; the table reports the mean and spread over seeds.
+        None: one seed, ``seed``, with the pool in the order of the split (as before groups).
 
     Returns
     -------
     dict
-        ``rows``: one entry per (model, database_size, latent_dim) with
-        ``position_mse_m2``, ``orientation_mse_rad2``, ``parameter_mse_standardized``
-        (MSE of the reconstructed vectors in the model's standardized units,
-        comparable across models) and, for the autoencoder, ``epochs`` and ``best_val_loss``.
+        ``rows``: one entry per (model, database_size, latent_dim) with the mean over training
+        seeds of ``position_mse_m2``, ``orientation_mse_rad2``, ``parameter_mse_standardized``
+        (MSE of the reconstructed vectors in the model's standardized units, comparable across
+        models), their ``*_std`` over seeds (ddof 0) and ``per_seed`` values; ``mean_throw``: the
+        same errors per database size of the L = 0 model (every test vector replaced by the mean
+        of the training vectors).
     """
     X = np.asarray(X, dtype=float)
     if X.ndim != 2 or not np.all(np.isfinite(X)):
@@ -184,48 +226,98 @@ def reconstruction_study(
         raise ValueError(f"database_sizes must be integers >= 3, got {list(database_sizes)}")
     fit_kwargs = dict(DEFAULT_TRAINING if training is None else training)
 
-    order = np.random.default_rng(seed).permutation(n)
-    test, pool = X[order[:n_test]], X[order[n_test:]]
-    sizes = _clip_sizes(database_sizes, len(pool))
+    test_idx, pool_idx = held_out_split(n, n_test, seed, groups)
+    if training_seeds is None:
+        seeds = [int(seed)]
+        orders = {int(seed): pool_idx}
+    else:
+        seeds = [int(s) for s in training_seeds]
+        if not seeds or len(set(seeds)) != len(seeds):
+            raise ValueError(f"training_seeds must be distinct integers, got {list(training_seeds)}")
+        orders = {s: pool_idx[np.random.default_rng([int(seed), s]).permutation(len(pool_idx))] for s in seeds}
+    test = X[test_idx]
+    sizes = _clip_sizes(database_sizes, len(pool_idx))
+    if sizes[0] < 3:
+        raise ValueError(f"the training pool holds {len(pool_idx)} vectors, too few for a study")
     Ls = sorted({int(L) for L in latent_sizes})
     reference = trajectories(decode_rollout, test)
+    keys = ("position_mse_m2", "orientation_mse_rad2", "parameter_mse_standardized")
 
-    rows: list[dict[str, Any]] = []
-    total, done = len(models) * len(sizes) * len(Ls), 0
-    for model_name in models:
+    per: dict[tuple, list[dict[str, Any]]] = {}
+    baseline: dict[int, list[dict[str, float]]] = {}
+    total, done = len(models) * len(sizes) * len(Ls) * len(seeds), 0
+    for s in seeds:
+        pool = X[orders[s]]
         for size in sizes:
             train = pool[:size]
-            for L in Ls:
-                row: dict[str, Any] = {"model": model_name, "database_size": size, "latent_dim": L}
-                if model_name == "autoencoder":
-                    model = Autoencoder(latent_dim=L, hidden=hidden, input_dim=D, seed=seed)
-                    hist = model.fit(train, **fit_kwargs)
-                    row.update(epochs=hist["epochs_run"], best_val_loss=hist["best_val_loss"])
-                else:
-                    if L > min(size, D):
-                        row.update(position_mse_m2=None, orientation_mse_rad2=None, parameter_mse_standardized=None,
-                                   note=f"PCA needs at least L={L} examples")
+            pm, qm = trajectories(decode_rollout, train.mean(axis=0, keepdims=True))
+            baseline.setdefault(size, []).append({
+                "position_mse_m2": float(np.mean(np.sum((reference[0] - pm) ** 2, axis=-1))),
+                "orientation_mse_rad2": float(np.mean(qangle(reference[1], np.broadcast_to(qm, reference[1].shape))
+                                                      ** 2))})
+        for model_name in models:
+            for size in sizes:
+                train = pool[:size]
+                for L in Ls:
+                    row: dict[str, Any] = {"seed": s}
+                    if model_name == "autoencoder":
+                        model = Autoencoder(latent_dim=L, hidden=hidden, input_dim=D, seed=s)
+                        hist = model.fit(train, **fit_kwargs)
+                        row.update(epochs=hist["epochs_run"], best_val_loss=hist["best_val_loss"])
+                    elif L > min(size, D):
                         model = None
+                        row["note"] = f"PCA needs at least L={L} examples"
                     else:
                         model = PCABaseline(latent_dim=L).fit(train)
-                if model is not None:
-                    rec = model.reconstruct(test)
-                    # Both models standardize with the same statistics of `train`, so this column
-                    # compares them in one unit system.
-                    row["parameter_mse_standardized"] = float(np.mean(((rec - test) / model.scaler_.scale_) ** 2))
-                    pos, ori = _trajectory_errors(reference, trajectories(decode_rollout, rec))
-                    row.update(position_mse_m2=pos, orientation_mse_rad2=ori)
+                    if model is not None:
+                        rec = model.reconstruct(test)
+                        # Both models standardize with the same statistics of `train`, so this column
+                        # compares them in one unit system.
+                        row["parameter_mse_standardized"] = float(np.mean(((rec - test) / model.scaler_.scale_)
+                                                                          ** 2))
+                        pos, ori = _trajectory_errors(reference, trajectories(decode_rollout, rec))
+                        row.update(position_mse_m2=pos, orientation_mse_rad2=ori)
+                    per.setdefault((model_name, size, L), []).append(row)
+                    done += 1
+                    if progress is not None:
+                        progress({"done": done, "total": total, "model": model_name, "database_size": size,
+                                  "latent_dim": L, **row})
+    rows: list[dict[str, Any]] = []
+    for model_name in models:
+        for size in sizes:
+            for L in Ls:
+                runs = per[(model_name, size, L)]
+                row = {"model": model_name, "database_size": size, "latent_dim": L}
+                for k in keys:
+                    vals = [r[k] for r in runs if r.get(k) is not None]
+                    row[k] = float(np.mean(vals)) if vals else None
+                    row[k + "_std"] = float(np.std(vals)) if vals else None
+                if model_name == "autoencoder":
+                    row["epochs"] = [r["epochs"] for r in runs]
+                    row["best_val_loss"] = float(np.mean([r["best_val_loss"] for r in runs]))
+                if any("note" in r for r in runs):
+                    row["note"] = runs[0]["note"]
+                row["per_seed"] = runs
                 rows.append(row)
-                done += 1
-                if progress is not None:
-                    progress({"done": done, "total": total, **row})
+    mean_throw = []
+    for size in sizes:
+        b = baseline[size]
+        mean_throw.append({"database_size": size, **{k: float(np.mean([v[k] for v in b])) for k in keys[:2]},
+                           **{k + "_std": float(np.std([v[k] for v in b])) for k in keys[:2]},
+                           "per_seed": b})
+    test_groups = None if groups is None else sorted({int(g) for g in np.asarray(groups)[test_idx]})
     return {
         "format": TABLE_FORMAT,
-        "version": 1,
+        "version": 2,
         "n_examples": n,
-        "n_test": n_test,
+        "n_test": int(len(test_idx)),
+        "n_test_requested": int(n_test),
+        "split": "by group (held-out targets)" if groups is not None else "by vector",
+        "test_groups": test_groups,
+        "training_pool": int(len(pool_idx)),
         "input_dim": D,
         "seed": seed,
+        "training_seeds": seeds,
         "database_sizes": sizes,
         "latent_sizes": Ls,
         "hidden": [int(h) for h in hidden],
@@ -235,6 +327,7 @@ def reconstruction_study(
             "orientation_mse_rad2": "mean over test throws and time steps of angle(q_rec * conj(q_orig))^2, rad^2",
         },
         "rows": rows,
+        "mean_throw": mean_throw,
     }
 
 
@@ -299,6 +392,9 @@ def plot_ae_vs_pca(table: dict[str, Any], path: str | os.PathLike, database_size
                          if r["model"] == model and r["database_size"] == size and r.get(key) is not None)
             if pts:
                 ax.plot(*zip(*pts), style, label=model)
+        base = [b[key] for b in table.get("mean_throw", []) if b["database_size"] == size]
+        if base:
+            ax.axhline(base[0], color="gray", linestyle=":", label="mean throw (L = 0)")
         ax.set_yscale("log")
         ax.set_xlabel("latent size L")
         ax.set_ylabel(label)
@@ -311,5 +407,7 @@ def plot_ae_vs_pca(table: dict[str, Any], path: str | os.PathLike, database_size
 
 def save_table(table: dict[str, Any], path: str | os.PathLike) -> None:
     """Write the study table as JSON."""
-    with open(os.fspath(path), "w") as fh:
+    tmp = os.fspath(path) + ".tmp"
+    with open(tmp, "w") as fh:
         json.dump(table, fh, indent=1)
+    os.replace(tmp, os.fspath(path))  # an interrupted write never leaves half a table behind

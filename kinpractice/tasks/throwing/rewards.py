@@ -17,8 +17,13 @@ Exact
     decreasing, never 0, so PoWER's reward-weighted averaging always has a gradient.
 Unsigned
     A grade ``G`` in {0, 1, 2, 3, 4} as a user would give it by eye:
-    4 "in the basket" (``hit``), 3 "very close" (e < 0.3 m), 2 "close" (e < 0.6 m),
-    1 "far" (e < 1.0 m), 0 "very far" (e >= 1.0 m or no landing). ``R = G / 4``.
+    4 "in the basket" (``hit``), 3 "very close" (e < 0.2 m), 2 "close" (e < 0.3 m),
+    1 "far" (e < 0.45 m), 0 "very far" (e >= 0.45 m or no landing). ``R = G / 4``.
+    The grades span the errors learning actually meets: a learner starts 0.2-0.45 m
+    from the target (test targets are at least 0.2 m from the start throw's landing,
+    inside a box around it) and hits within the basket's 0.15 m, and each grade
+    stands for an error 1.5 times the next better one's. Grades of 0.3 / 0.6 / 1.0 m
+    put nearly every throw of a run into grade 3, a reward that is 0 or 1 in effect.
 Signed
     The same grade plus the direction of the miss: ``downrange_direction`` in
     {-1 too short, 0, +1 too long} and ``lateral_direction`` in {-1 right, 0, +1 left},
@@ -43,8 +48,11 @@ REWARD_SYSTEMS = ("exact", "unsigned", "signed")
 
 #: Length scale of the exact reward, metres.
 EXACT_SCALE_M = 0.5
-#: Upper bounds (metres) of the grades 3, 2, 1; grade 4 is a hit, 0 is beyond the last bound.
-GRADE_BOUNDS_M = (0.3, 0.6, 1.0)
+#: Upper bounds (metres) of the grades 3, 2, 1; grade 4 is a hit, 0 is beyond the last bound
+#: (module docstring: 4/3, 2 and 3 basket radii of 0.15 m).
+GRADE_BOUNDS_M = (0.2, 0.3, 0.45)
+#: The learner's guess of the error of a grade-0 throw, which has no upper bound (metres).
+FAR_ERROR_M = 0.6
 MAX_GRADE = 4
 GRADE_NAMES = {4: "in the basket", 3: "very close", 2: "close", 1: "far", 0: "very far"}
 
@@ -140,11 +148,11 @@ def grade_interval_m(g: int) -> tuple[float, float]:
     if g == 0:
         return GRADE_BOUNDS_M[-1], np.inf
     bounds = (0.0,) + GRADE_BOUNDS_M
-    i = MAX_GRADE - 1 - g  # grade 3 -> [0, 0.3), 2 -> [0.3, 0.6), 1 -> [0.6, 1.0)
+    i = MAX_GRADE - 1 - g  # grade 3 -> [0, 0.2), 2 -> [0.2, 0.3), 1 -> [0.3, 0.45)
     return bounds[i], bounds[i + 1]
 
 
-def signed_error_estimate(sg: SignedGrade, far_error_m: float = 1.5) -> np.ndarray:
+def signed_error_estimate(sg: SignedGrade, far_error_m: float = FAR_ERROR_M) -> np.ndarray:
     """The learner's estimate of the (downrange, lateral) error in metres from a signed grade.
 
     The magnitude is the middle of the grade's interval (``far_error_m`` for
@@ -162,7 +170,7 @@ def signed_error_estimate(sg: SignedGrade, far_error_m: float = 1.5) -> np.ndarr
     return magnitude * direction / n
 
 
-def bracketing_proposal(thetas, signed_grades, far_error_m: float = 1.5) -> np.ndarray | None:
+def bracketing_proposal(thetas, signed_grades, far_error_m: float = FAR_ERROR_M) -> np.ndarray | None:
     """Next parameter vector between the best too-short and the best too-long rollout.
 
     Among the rollouts judged too short and those judged too long (downrange
