@@ -1,30 +1,30 @@
-"""The autoencoder paper's learning comparison as a benchmark: PoWER in latent space vs parameter space; prints JSON.
+"""The autoencoder paper's protocol as a benchmark: roll-out database, Fig. 3 study, tuned latent vs CDMP space; prints JSON.
 
-For every seed: collect a roll-out database (PoWER in the task's parameter space,
-every roll-out kept), train the comparison autoencoder (L latent variables on the
-first ``--train`` movements), and run ``--runs`` learning runs of ``--iterations``
-roll-outs per (space, reward system) at held-out targets
-(:func:`kinpractice.experiments.latent_learn.compare_spaces`). The baseline
-measured in the same run is PoWER in parameter space (the paper's CDMP space).
-Reported per space x reward over the seeds: mean, std and max of the per-seed
-mean roll-outs to the first success (runs that succeeded), the success rate, the
-mean with misses counted as ``iterations + 1``, the final task error, and the
-wall time of each stage. Any task with a latent setup (``--task``: throwing,
-synthetic, pouring, ...).
+For every seed, :func:`kinpractice.experiments.latent_reproduction.reproduce_latent`
+(the protocol ``kinpractice reproduce TASK`` runs): collect a roll-out database
+(PoWER at many targets, every roll-out kept), the reconstruction study (test
+throws from held-out targets, several training seeds, PCA and the mean throw as
+baselines), the comparison autoencoder, both spaces' exploration steps tuned by the
+same grid and budget on tuning targets and the tuning seed 100 + seed, then the
+evaluation at fresh targets: latent and CDMP space at their tuned steps and latent
+space at the step matched to the CDMP landing spread, per reward system. The
+baseline measured in the same run is PoWER in parameter space (the paper's CDMP
+space). Reported per seed: the summary's collection, study findings, tuning and
+per case x reward the mean / std / runs with a hit / failed throws, and the wall
+time of each stage; over the seeds, the paired latent - CDMP differences of all
+runs pooled (same target and run seed within a seed) with a 95 % t-interval.
 
 Usage::
 
-    python benchmarks/bench_latent.py --quick                 # synthetic task, minutes
-    python benchmarks/bench_latent.py --task throwing --quick # pybullet task, ~10 min per seed
-    python benchmarks/bench_latent.py --task throwing --seeds 3 --rollouts 300 --train 200 --runs 25 --iterations 40
-    python benchmarks/bench_latent.py --task throwing --reuse /tmp/latent_results/full_s0 --cdmp-exploration generic
+    python benchmarks/bench_latent.py --quick                 # synthetic task, QUICK sizes
+    python benchmarks/bench_latent.py --task throwing --quick # pybullet task, QUICK sizes
+    nice -n 10 python benchmarks/bench_latent.py --task throwing --seeds 1   # FULL sizes
+    python benchmarks/bench_latent.py --task throwing --reuse DIR --cdmp-exploration generic
 
 ``--reuse DIR`` takes the database, comparison model and test targets of a finished
 ``kinpractice reproduce throwing --out DIR`` and runs parameter-space PoWER only, with
 another exploration (``--cdmp-exploration``): ``generic`` -- the task's generic Gaussian
-exploration (for throwing 0.03 of the weights, 1 cm, 0.02 rad, no arm modes), ``wide`` --
-the arm modes at twice the collection's size, ``collection`` -- as collected.
-The latent and default parameter-space cases of that folder are the comparison.
+exploration, ``wide`` -- the arm modes at twice their size, ``collection`` -- as collected.
 """
 
 from __future__ import annotations
@@ -35,42 +35,52 @@ import os
 import sys
 import tempfile
 import time
+from dataclasses import replace
 
 import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), os.pardir))
 
 from kinpractice.experiments import latent_collect as C  # noqa: E402
-from kinpractice.experiments.latent_learn import LearningConfig, compare_spaces  # noqa: E402
-from kinpractice.experiments.latent_study import train_latent_model  # noqa: E402
+from kinpractice.experiments.latent_learn import LearningConfig  # noqa: E402
+from kinpractice.experiments.latent_reproduction import FULL, QUICK, reproduce_latent  # noqa: E402
 from kinpractice.experiments.latent_tasks import latent_setup, latent_task_names  # noqa: E402
 from kinpractice.knowledge import KnowledgeBase  # noqa: E402
+from kinpractice.latent.paired import censored_first_hits, paired_difference  # noqa: E402
 from kinpractice.learn.backends import make_backend  # noqa: E402
 
 
-def one_seed(args, seed: int) -> dict:
+def one_seed(args, seed: int, sizes) -> dict:
     setup = latent_setup(args.task)
-    times = {}
     with tempfile.TemporaryDirectory() as tmp, make_backend(args.backend, args.workers) as backend:
-        with KnowledgeBase(os.path.join(tmp, "rollouts.db"), create=True) as kb:
-            t0 = time.perf_counter()
-            C.collect_rollouts(setup, kb, args.rollouts, C.CollectConfig(seed=seed), backend=backend)
-            times["collect_s"] = time.perf_counter() - t0
-            thetas, queries, _ = C.collected_vectors(kb, setup.name)
-            outcomes = C.collected_outcome_points(setup, kb)
-            reference = C.start_movement(setup, kb)
-            t0 = time.perf_counter()
-            training = {"max_epochs": args.max_epochs, "patience": max(10, args.max_epochs // 10),
-                        "val_fraction": 0.2, "batch_size": 32, "lr": 1e-3}
-            model = train_latent_model(setup, thetas, args.latent_dim, args.train, seed=seed, training=training)
-            times["train_s"] = time.perf_counter() - t0
-            t0 = time.perf_counter()
-            config = LearningConfig(n_runs=args.runs, n_iterations=args.iterations, seed=seed,
-                                    sigma_latent=args.sigma_latent)
-            result = compare_spaces(setup, kb, model, config, avoid_queries=queries, start=reference,
-                                    reach_points=outcomes, backend=backend)
-            times["learn_s"] = time.perf_counter() - t0
-    return {"seed": seed, "summary": result["summary"], "times": times}
+        out = os.path.join(args.keep, f"seed{seed}") if args.keep else tmp
+        t0 = time.perf_counter()
+        summary = reproduce_latent(setup, out, sizes, collect=C.CollectConfig(seed=seed),
+                                   learning=LearningConfig(seed=seed), backend=backend)
+        wall = time.perf_counter() - t0
+        cases = {}
+        for name in summary["learning"]:
+            for reward in summary["learning"][name]:
+                with open(os.path.join(out, "learning", f"{name}_{reward}.json")) as fh:
+                    rec = json.load(fh)["record"]
+                cases.setdefault(name, {})[reward] = rec["first_hit"]
+    keep = ("collection", "study", "tuning", "steps", "learning", "paired_differences", "times_s")
+    col = {k: v for k, v in summary["collection"].items() if k != "per_target"}
+    return {"seed": seed, **{k: summary[k] for k in keep if k != "collection"}, "collection": col,
+            "first_hits": cases, "wall_time_s": wall}
+
+
+def pooled_differences(per_seed: list[dict], budget: int) -> dict:
+    """Latent-minus-CDMP over all seeds' runs (pairs stay within a seed), with a 95 % t-interval."""
+    out = {}
+    for name in per_seed[0]["first_hits"]:
+        if name == "cdmp":
+            continue
+        for reward in per_seed[0]["first_hits"][name]:
+            a = np.concatenate([censored_first_hits(p["first_hits"][name][reward], budget) for p in per_seed])
+            b = np.concatenate([censored_first_hits(p["first_hits"]["cdmp"][reward], budget) for p in per_seed])
+            out.setdefault(reward, {})[f"{name}_minus_cdmp"] = paired_difference(a, b)
+    return out
 
 
 def cdmp_exploration(setup, name: str):
@@ -111,22 +121,18 @@ def reuse_folder(args) -> dict:
 
 
 def aggregate(per_seed: list[dict]) -> dict:
+    """Per case x reward over the seeds: mean of the per-seed means (misses as budget + 1), their spread,
+    runs with a hit and failed throws summed."""
     out = {}
-    for space in per_seed[0]["summary"]:
-        for reward in per_seed[0]["summary"][space]:
-            cases = [p["summary"][space][reward] for p in per_seed]
-            means = [c["mean_throws_to_first_hit"] for c in cases if c["mean_throws_to_first_hit"] is not None]
-            maxes = [c["max_throws_to_first_hit"] for c in cases if c["max_throws_to_first_hit"] is not None]
-            cens = [c["mean_throws_to_first_hit_misses_as_budget_plus_1"] for c in cases]
-            final = [c["final_error"] for c in cases if c["final_error"] is not None]
-            out.setdefault(space, {})[reward] = {
-                "mean_throws_to_first_hit": float(np.mean(means)) if means else None,
-                "std_throws_to_first_hit": float(np.std(means)) if means else None,
-                "max_throws_to_first_hit": int(max(maxes)) if maxes else None,
-                "hit_rate": float(sum(c["runs_with_hit"] for c in cases) / sum(c["runs"] for c in cases)),
-                "mean_throws_misses_as_budget_plus_1": float(np.mean(cens)),
-                "final_error": float(np.mean(final)) if final else None,
-                "error_unit": cases[0].get("error_unit"),
+    key = "mean_throws_to_first_hit_misses_as_budget_plus_1"
+    for name in per_seed[0]["learning"]:
+        for reward in per_seed[0]["learning"][name]:
+            cases = [p["learning"][name][reward] for p in per_seed]
+            means = [c[key] for c in cases]
+            out.setdefault(name, {})[reward] = {
+                key: float(np.mean(means)), "std_over_seeds": float(np.std(means)),
+                "runs_with_hit": int(sum(c["runs_with_hit"] for c in cases)), "runs": int(sum(c["runs"] for c in cases)),
+                "failed_throws": int(sum(c["failed_throws"] for c in cases)),
             }
     return out
 
@@ -134,15 +140,12 @@ def aggregate(per_seed: list[dict]) -> dict:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--task", choices=latent_task_names(), default="synthetic")
-    ap.add_argument("--quick", action="store_true", help="2 seeds, 130 rollouts, 6 runs x 20 throws")
-    ap.add_argument("--seeds", type=int, default=None)
-    ap.add_argument("--rollouts", type=int, default=None)
-    ap.add_argument("--train", type=int, default=None, help="throws the autoencoder trains on")
-    ap.add_argument("--latent-dim", type=int, default=4)
-    ap.add_argument("--max-epochs", type=int, default=None)
-    ap.add_argument("--runs", type=int, default=None)
-    ap.add_argument("--iterations", type=int, default=None)
-    ap.add_argument("--sigma-latent", type=float, default=0.35)
+    ap.add_argument("--quick", action="store_true", help="the QUICK sizes of `kinpractice reproduce --quick`")
+    ap.add_argument("--seeds", type=int, default=1, help="seeds 0..N-1 (default 1)")
+    ap.add_argument("--n-runs", dest="n_runs", type=int, default=None, help="evaluation runs per case")
+    ap.add_argument("--n-iterations", dest="n_iterations", type=int, default=None, help="roll-outs per run")
+    ap.add_argument("--n-targets", dest="n_targets", type=int, default=None, help="targets of the collection")
+    ap.add_argument("--keep", default=None, help="keep each seed's reproduction folder under this directory")
     ap.add_argument("--backend", default="serial")
     ap.add_argument("--workers", type=int, default=None)
     ap.add_argument("--out", default=None, help="also write the JSON here")
@@ -156,18 +159,19 @@ def main() -> None:
                 fh.write(text)
         print(text)
         return
-    quick = dict(seeds=2, rollouts=130, train=100, max_epochs=300, runs=6, iterations=20)
-    full = dict(seeds=3, rollouts=300, train=200, max_epochs=2000, runs=25, iterations=40)
-    for k, v in (quick if args.quick else full).items():
-        if getattr(args, k) is None:
-            setattr(args, k, v)
+    sizes = QUICK if args.quick else FULL
+    overrides = {k: getattr(args, k) for k in ("n_runs", "n_iterations", "n_targets") if getattr(args, k) is not None}
+    sizes = replace(sizes, **overrides)
     t0 = time.perf_counter()
-    per_seed = [one_seed(args, s) for s in range(args.seeds)]
+    per_seed = [one_seed(args, s, sizes) for s in range(args.seeds)]
     report = {
-        "benchmark": "the autoencoder paper's learning comparison: PoWER in latent space vs parameter space (baseline)",
-        "settings": {k: getattr(args, k) for k in ("task", "seeds", "rollouts", "train", "latent_dim", "max_epochs",
-                                                   "runs", "iterations", "sigma_latent", "backend")},
+        "benchmark": "the autoencoder paper's protocol: PoWER in latent space vs parameter space (baseline), steps "
+                     "tuned by one grid on disjoint tuning targets and seeds",
+        "settings": {"task": args.task, "seeds": args.seeds, "quick": bool(args.quick), "backend": args.backend,
+                     "sizes": {k: v for k, v in sizes.__dict__.items() if k != "training"},
+                     "training": sizes.training},
         "aggregate": aggregate(per_seed),
+        "paired_differences_pooled_over_seeds": pooled_differences(per_seed, sizes.n_iterations),
         "per_seed": per_seed,
         "wall_time_s": time.perf_counter() - t0,
     }

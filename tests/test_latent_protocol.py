@@ -126,8 +126,8 @@ def test_plateau_criterion_and_pca_spectrum():
 
 
 def test_spread_matching_interpolates_in_log_log():
-    spreads = [{"factor": 0.5, "mean_shift": 0.1}, {"factor": 1.0, "mean_shift": 0.2},
-               {"factor": 2.0, "mean_shift": 0.4}]
+    spreads = [{"factor": 0.5, "median_shift": 0.1}, {"factor": 1.0, "median_shift": 0.2},
+               {"factor": 2.0, "median_shift": 0.4}]
     assert spread_matched_factor(spreads, 0.2)["factor"] == pytest.approx(1.0)
     assert spread_matched_factor(spreads, np.sqrt(0.2 * 0.4))["factor"] == pytest.approx(np.sqrt(2.0))
     far = spread_matched_factor(spreads, 1.0)

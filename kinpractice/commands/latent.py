@@ -36,6 +36,16 @@ def _ints(text: str) -> list[int]:
     return out
 
 
+def _seeds(text: str) -> list[int]:
+    try:
+        out = [int(part) for part in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected seeds like 0,1,2, got {text!r}") from None
+    if not out or any(v < 0 for v in out):
+        raise argparse.ArgumentTypeError(f"expected non-negative integers, got {text!r}")
+    return out
+
+
 def _names(text: str) -> list[str]:
     names = [t.strip() for t in text.split(",") if t.strip()]
     if not names:
@@ -142,7 +152,7 @@ def run_collect(args) -> int:
 
 # ------------------------------------------------------------------------- study
 def run_study(args) -> int:
-    from kinpractice.experiments.latent_collect import collected_vectors
+    from kinpractice.experiments.latent_collect import collected_groups, collected_vectors
     from kinpractice.experiments.latent_study import study_autoencoder
     from kinpractice.knowledge import KnowledgeBase
 
@@ -154,25 +164,35 @@ def run_study(args) -> int:
     setup = _setup(args)
     with KnowledgeBase(args.db, readonly=True) as kb:
         thetas, _, layout = collected_vectors(kb, setup.name)
+        groups = collected_groups(kb, setup.name)
+    seeds = sorted(set(args.training_seeds))
+    if not seeds or min(seeds) < 0:
+        raise ValueError(f"--training-seeds must be non-negative integers, got {args.training_seeds}")
     if len(thetas) < args.n_test + 3:
         raise ValueError(f"{args.db} holds {len(thetas)} collected movements; the study needs more than --n-test "
                          f"{args.n_test} + 3")
     training = {"max_epochs": args.max_epochs, "patience": args.patience, "val_fraction": 0.2, "batch_size": 32,
                 "lr": 1e-3}
     sizes = sorted(set(args.sizes))
-    total = 2 * len([s for s in sizes if s <= len(thetas) - args.n_test] or [1]) * len(set(args.latent))
+    total = 2 * len([s for s in sizes if s <= len(thetas) - args.n_test] or [1]) * len(set(args.latent)) * len(seeds)
     bar, close = _progress(total, "study", args.quiet, unit="model")
     try:
         table = study_autoencoder(setup, thetas, layout, args.out, sizes, sorted(set(args.latent)),
                                   n_test=args.n_test, seed=args.seed, training=training,
-                                  progress=(lambda info: bar.update(1)) if bar is not None else None)
+                                  progress=(lambda info: bar.update(1)) if bar is not None else None,
+                                  groups=groups, training_seeds=seeds)
     finally:
         close()
     f = table["findings"]["autoencoder"]
-    print(f"{args.out / 'study.json'}: {len(table['rows'])} models on {table['n_examples']} {setup.name} movements "
-          f"({table['n_test']} held out); autoencoder position error settles at database size "
-          f"{f['position_mse_m2']['database_size']}, L {f['position_mse_m2']['latent_dim']}; orientation at "
-          f"{f['orientation_mse_rad2']['database_size']}, L {f['orientation_mse_rad2']['latent_dim']}")
+
+    def where(entry):
+        return entry["settles_at"] if entry["settled"] else "not within the table"
+
+    print(f"{args.out / 'study.json'}: {len(table['rows'])} models x {len(seeds)} seeds on {table['n_examples']} "
+          f"{setup.name} movements ({table['n_test']} of {len(table['test_groups'])} held-out targets); autoencoder "
+          f"position error settles at database size {where(f['position_mse_m2']['database_size'])}, L "
+          f"{where(f['position_mse_m2']['latent_dim'])}; orientation at "
+          f"{where(f['orientation_mse_rad2']['database_size'])}, L {where(f['orientation_mse_rad2']['latent_dim'])}")
     print("figures: " + ", ".join(str(args.out / p) for p in table["figures"]))
     return 0
 
@@ -280,7 +300,10 @@ def add_step_parsers(sub, task_argument: bool, names=("collect", "study", "learn
     s.add_argument("--sizes", type=_ints, default=[25, 50, 100, 200, 400, 800],
                    help="database sizes (default 25,50,100,200,400,800)")
     s.add_argument("--latent", type=_ints, default=list(range(2, 11)), help="latent sizes (default 2-10)")
-    s.add_argument("--n-test", type=int, default=100, help="held-out movements (default 100)")
+    s.add_argument("--n-test", type=int, default=100,
+                   help="held-out movements, whole targets until at least this many (default 100)")
+    s.add_argument("--training-seeds", type=_seeds, default=[0, 1, 2],
+                   help="seeds of the training subsets and networks (default 0,1,2)")
     s.add_argument("--max-epochs", type=int, default=2000, help="training epochs at most (default 2000)")
     s.add_argument("--patience", type=int, default=100, help="early-stopping patience, epochs (default 100)")
     s.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -364,9 +387,9 @@ def run_reproduce(args) -> int:
                 b.close()
             total = info.get("total") or info.get("n_iterations")
             bar[stage] = Progress(total=total, desc=stage, unit="step")
-        if stage == "learn" and info["iteration"] == 1:
+        if stage in ("learn", "tune") and info["iteration"] == 1:
             bar[stage].reset(total=info["n_iterations"])
-            bar[stage].set_description(f"learn {info['space']}/{info['reward']}")
+            bar[stage].set_description(f"{stage} {info['space']}/{info['reward']}")
         bar[stage].update(1)
 
     try:
@@ -381,12 +404,24 @@ def run_reproduce(args) -> int:
     if args.json:
         print(json.dumps(summary, indent=1))
         return 0
+    col = summary["collection"]
+    print(f"collection: {col['done']} roll-outs at {col['targets']} targets, {col['failure_fraction']:.1%} failed; "
+          f"{col['targets_learned']} of {col['targets_to_learn']} targets that had to be learned were; "
+          f"PCA: {col['pca_spectrum']['cumulative']['2']:.1%} of the variance in 2 components")
+    for name, t in summary["tuning"]["spaces"].items():
+        print(f"tuned step {name}: x{t['chosen_factor']:g} ({t['score']:.2f} roll-outs to first hit on the tuning "
+              "targets)")
     for space, per in summary["learning"].items():
         for reward, s in per.items():
-            print(f"{space:>6} {reward:>8}: mean {s['mean_throws_to_first_hit']} / max "
-                  f"{s['max_throws_to_first_hit']} roll-outs to first success ({s['runs_with_hit']}/{s['runs']} "
-                  f"runs), final error {s['final_error']} {s['error_unit']}")
-    print(f"latent faster for every reward system: {summary['latent_faster_everywhere']}")
+            print(f"{space:>21} {reward:>8}: {s['mean_throws_to_first_hit_misses_as_budget_plus_1']:.2f} +- "
+                  f"{s['std_throws_to_first_hit_misses_as_budget_plus_1']:.2f} roll-outs to first success "
+                  f"(misses as {s['n_iterations'] + 1}; {s['runs_with_hit']}/{s['runs']} runs hit), "
+                  f"{s['failed_throws']} failed throws")
+    for reward, per in summary["paired_differences"].items():
+        for name, d in per.items():
+            print(f"{reward:>8} {name}: {d['mean']:+.2f} [{d['ci_low']:+.2f}, {d['ci_high']:+.2f}] (95 % CI, "
+                  f"{d['n']} pairs)")
+    print(f"latent significantly faster for every reward system: {summary['latent_faster_everywhere']}")
     cov = summary["latent_coverage"]
     if cov["outcome_min"] is not None:
         lo, hi = cov["outcome_min"], cov["outcome_max"]

@@ -91,7 +91,7 @@ class ReproduceSizes:
 FULL = ReproduceSizes()
 QUICK = ReproduceSizes(database_sizes=(25, 50, 100, 200), latent_sizes=(2, 4, 6), n_test=45,
                        training={"max_epochs": 300, "patience": 30, "val_fraction": 0.2, "batch_size": 32, "lr": 1e-3},
-                       model_training_throws=100, n_runs=8, n_iterations=20, n_targets=20,
+                       model_training_throws=100, n_runs=8, n_iterations=20, n_targets=24,
                        tuning_factors=(0.5, 1.0, 2.0), tuning_runs=4, tuning_iterations=15, spread_samples=8)
 
 
@@ -184,6 +184,9 @@ def reproduce_latent(
     tuning = TuningConfig(factors=tuple(sizes.tuning_factors), n_runs=sizes.tuning_runs,
                           n_iterations=sizes.tuning_iterations, seed=100 + int(learning.seed),
                           spread_samples=sizes.spread_samples).validate()
+    if sizes.n_targets % collect.batch_targets:
+        raise ValueError(f"the collection learns {collect.batch_targets} targets in lockstep; {sizes.n_targets} "
+                         "targets is not a multiple of that, so the last targets would get fewer roll-outs")
     n_rollouts = sizes.n_rollouts(collect.iterations_per_target)
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
@@ -282,14 +285,18 @@ def reproduce_latent(
             data = _read_json(spread_path)
             spreads = data["record"] if data.get("key") == tune_key else None
         if spreads is None:
+            # The spread is cheap beside a learning run, so it is also measured two octaves beyond
+            # the tuning grid on each side: the latent step matching the CDMP spread may lie outside it.
+            lo, hi = min(tuning.factors), max(tuning.factors)
+            spread_factors = sorted({*tuning.factors, lo / 4, lo / 2, hi * 2, hi * 4})
             spreads = {space: [landing_spread(setup, kb, model, learning, space, f, reference, query0,
                                               tuning.spread_samples, tuning.seed, backend=backend)
-                               for f in tuning.factors] for space in ("latent", "cdmp")}
+                               for f in spread_factors] for space in ("latent", "cdmp")}
             write_json(spread_path, {"key": tune_key, "record": spreads})
         cdmp_factor = tuned["spaces"]["cdmp"]["chosen_factor"]
         cdmp_spread = next(s for s in spreads["cdmp"] if s["factor"] == cdmp_factor)
         try:
-            matched = spread_matched_factor(spreads["latent"], cdmp_spread["mean_shift"])
+            matched = spread_matched_factor(spreads["latent"], cdmp_spread["median_shift"])
         except ValueError as exc:
             matched = {"factor": None, "reason": str(exc)}
         lap("tune_s", t0)

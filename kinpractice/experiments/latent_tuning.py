@@ -18,11 +18,11 @@ on 0..4), so every exploration draw and roll-out seed differs; the tuning target
 are drawn with the tuning seed and kept ``min_separation`` away from the evaluation
 targets and from every target of the collection (:func:`tune_steps` checks both).
 
-Landing spread: the mean distance between where the start movement lands and
-where one first exploration sample around it lands (``n_samples`` draws, failed
-throws counted apart). :func:`spread_matched_factor` finds the latent factor whose
-spread equals the parameter space's at its tuned step (log-log interpolation over
-the grid), the second comparison the paper's question calls for: the latent space
+Landing spread: the distance between where the start movement lands and where
+one first exploration sample around it lands (mean and median over ``n_samples``
+draws, failed throws counted apart). :func:`spread_matched_factor` finds the latent
+factor whose median spread equals the parameter space's at its tuned step (log-log
+interpolation over the measured factors), the second comparison the paper's question calls for: the latent space
 with a step that moves the throw as much as the parameter space's.
 """
 
@@ -215,10 +215,13 @@ def landing_spread(setup, kb, model, learning, space: str, factor: float, start,
             "median_shift": float(np.median(shifts)) if shifts else None}
 
 
-def spread_matched_factor(latent_spreads: list[dict], target_shift: float) -> dict[str, Any]:
-    """The latent factor whose mean landing shift is ``target_shift``: log-log interpolation between the
-    grid's two neighbouring factors; outside the grid's range, the nearest end (``clamped`` True)."""
-    pts = sorted((s["factor"], s["mean_shift"]) for s in latent_spreads if s.get("mean_shift"))
+def spread_matched_factor(latent_spreads: list[dict], target_shift: float, key: str = "median_shift") -> dict[str, Any]:
+    """The latent factor whose landing shift ``key`` is ``target_shift``: log-log interpolation between the
+    two neighbouring factors measured; outside their range, the nearest end (``clamped`` True).
+
+    The median shift is the default: a throw that bounces off the robot or the basket rim lands
+    far away by chance, and one such throw among a few samples would dominate the mean."""
+    pts = sorted((s["factor"], s[key]) for s in latent_spreads if s.get(key))
     if not pts or target_shift is None or not target_shift > 0:
         raise ValueError("no landing spread to match: every spread sample failed or the task reports no landing")
     f = np.log([p[0] for p in pts])
