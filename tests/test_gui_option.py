@@ -92,3 +92,34 @@ def test_record_throwing_with_gui_under_xvfb_gives_the_same_demonstration(xvfb_d
     np.testing.assert_array_equal(ma.parameters, mb.parameters)
     np.testing.assert_array_equal(ma.query, mb.query)
     print(f"record throwing --gui under Xvfb: {gui_s:.1f} s wall")
+
+
+@pytest.mark.gui
+def test_a_throw_with_gui_is_shown_in_the_gui_and_lands_where_the_direct_throw_lands(xvfb_display, monkeypatch,
+                                                                                    restore_gui_default):
+    """With --gui a throw runs in the GUI connection, ball flight stepped in pybullet; the landing is DIRECT's."""
+    from kinpractice.sim._silence import import_pybullet
+    from kinpractice.tasks.throwing.task import ThrowingTask
+
+    pb = import_pybullet()
+    task = ThrowingTask()
+    movement = task.demonstrate().dmp
+    query = np.array([0.7, 0.1])
+    direct = task.execute(movement, query, seed=3)
+    assert direct.measurements.get("landing_x") is not None, direct.failure
+    monkeypatch.setenv("DISPLAY", xvfb_display)
+    world_module.set_default_gui(True)
+    try:
+        shown = task.execute(movement, query, seed=3)
+        gui_id = world_module.gui_client()._client
+        # The throw's bodies (arm with spoon, ball, floor, basket) stay in the window until the next throw.
+        assert pb.getNumBodies(physicsClientId=gui_id) >= 4
+        assert pb.getConnectionInfo(physicsClientId=gui_id)["connectionMethod"] == pb.GUI
+    finally:
+        world_module.close_gui()
+    assert shown.failure == direct.failure
+    # The DIRECT throw integrates the free flight in numpy with pybullet's own recurrence
+    # (equal to pybullet stepping it to rounding, tests/test_throwing_fast_paths.py); 1 mm is the
+    # fast paths' contract.
+    for key in ("landing_x", "landing_y"):
+        assert shown.measurements[key] == pytest.approx(direct.measurements[key], abs=1e-3)

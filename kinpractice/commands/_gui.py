@@ -15,7 +15,7 @@ from __future__ import annotations
 import argparse
 
 #: Commands whose runs can be watched.
-GUI_COMMANDS = ("record", "render", "evaluate", "practice", "reproduce")
+GUI_COMMANDS = ("record", "render", "evaluate", "practice", "reproduce", "latent", "throw")
 
 
 def _leaf_parsers(parser: argparse.ArgumentParser):

@@ -114,6 +114,29 @@ def default_gui() -> bool:
     return _GUI.default
 
 
+def default_realtime() -> bool:
+    """Whether GUI runs are paced to the wall clock (:func:`set_default_gui`)."""
+    return _GUI.default and _GUI.realtime
+
+
+class WallClockPacer:
+    """Sleeps so that simulated time does not run ahead of the wall clock (watching a run at its real speed)."""
+
+    def __init__(self):
+        self._wall_start: float | None = None
+
+    def __call__(self, sim_time_s: float) -> None:
+        now = time.perf_counter()
+        if self._wall_start is None:
+            self._wall_start = now - sim_time_s
+        ahead = self._wall_start + sim_time_s - now
+        if ahead > 0:
+            time.sleep(ahead)
+        elif ahead < -0.25:
+            # Slower than real time: do not try to catch up later in a burst.
+            self._wall_start = now - sim_time_s
+
+
 def gui_client(width_px: int | None = None, height_px: int | None = None):
     """The process's one GUI client (a ``BulletClient``), connected at the first call.
 
@@ -270,7 +293,7 @@ class World:
                 self.client = bullet_client.BulletClient(connection_mode=pybullet.DIRECT)
         self.realtime = self.gui and _GUI.realtime
         self._rendering = not self.gui
-        self._wall_start: float | None = None
+        self._pacer = WallClockPacer()
         self.settings = settings or PhysicsSettings()
         self.client_id: int = self.client._client
         self._pre_step: list[Callable[[], None]] = []
@@ -341,15 +364,7 @@ class World:
 
     def _pace(self) -> None:
         """Sleep until the wall clock has caught up with simulated time (real-time watching)."""
-        now = time.perf_counter()
-        if self._wall_start is None:
-            self._wall_start = now - self.time_s
-        ahead = self._wall_start + self.time_s - now
-        if ahead > 0:
-            time.sleep(ahead)
-        elif ahead < -0.25:
-            # Slower than real time: do not try to catch up later in a burst.
-            self._wall_start = now - self.time_s
+        self._pacer(self.time_s)
 
     def add_box(
         self,

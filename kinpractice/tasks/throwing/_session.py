@@ -30,6 +30,7 @@ import functools
 import os
 
 _CONNECTION: dict[int, "BoundClient"] = {}
+_GUI_CONNECTION: dict[int, "BoundClient"] = {}
 _PYBULLET: list = []
 #: Throws between two full ``resetSimulation`` calls of the reused connection.
 FULL_RESET_EVERY = 200
@@ -106,7 +107,7 @@ def pybullet_module():
 
 def fresh_client(timestep_s: float, solver_iterations: int, gravity_m_s2=(0.0, 0.0, -9.81),
                  contact_breaking_threshold_m: float = 0.002, for_pictures: bool = False,
-                 reuse_key=None) -> BoundClient:
+                 reuse_key=None, gui: bool = False) -> BoundClient:
     """This process's DIRECT client, emptied and with all engine parameters set (no bodies).
 
     The parameters are those of :class:`kinpractice.sim.world.PhysicsSettings`
@@ -117,11 +118,16 @@ def fresh_client(timestep_s: float, solver_iterations: int, gravity_m_s2=(0.0, 0
     ``reuse_key``: if the last throw kept its bodies (``client.kept``) under this
     same key, the world is not emptied and ``client.kept`` is left for the
     caller to reset; otherwise the world is emptied and ``client.kept`` is None.
+    
+    ``gui``: the process's GUI connection (:func:`kinpractice.sim.world.gui_client`)
+    instead of the DIRECT one, fully reset, for watching the throw; it keeps nothing.
     """
     from kinpractice.sim._silence import c_stdout_silenced
     from kinpractice.sim.world import PhysicsSettings, apply_settings
 
     pybullet = pybullet_module()
+    if gui:
+        return _gui_client(pybullet, timestep_s, solver_iterations, gravity_m_s2, contact_breaking_threshold_m)
 
     pid = os.getpid()
     c = _CONNECTION.get(pid)
@@ -152,6 +158,26 @@ def fresh_client(timestep_s: float, solver_iterations: int, gravity_m_s2=(0.0, 0
     else:
         pybullet.setPhysicsEngineParameter(contactBreakingThreshold=settings.contact_breaking_threshold_m,
                                            physicsClientId=c.client_id)
+    return c
+
+
+def _gui_client(pybullet, timestep_s, solver_iterations, gravity_m_s2, contact_breaking_threshold_m) -> BoundClient:
+    from kinpractice.sim.world import PhysicsSettings, apply_settings, gui_client
+
+    client_id = gui_client()._client
+    c = _GUI_CONNECTION.get(client_id)
+    if c is None:
+        _GUI_CONNECTION.clear()
+        c = _GUI_CONNECTION[client_id] = BoundClient(client_id)
+    c.empty(full_reset=True)
+    c.needs_full_reset = True
+    pybullet.configureDebugVisualizer(pybullet.COV_ENABLE_RENDERING, 1, physicsClientId=client_id)
+    apply_settings(client_id, PhysicsSettings(
+        timestep_s=float(timestep_s),
+        solver_iterations=int(solver_iterations),
+        gravity_m_s2=tuple(float(v) for v in gravity_m_s2),
+        contact_breaking_threshold_m=float(contact_breaking_threshold_m),
+    ))
     return c
 
 

@@ -248,6 +248,35 @@ def _check_tool_path(positions_m: np.ndarray, quats_wxyz: np.ndarray) -> str | N
     return None
 
 
+def _watched(on_step, pacer):
+    """``on_step`` for a throw in the GUI: the caller's, then pacing to the wall clock if asked."""
+    if pacer is None:
+        return on_step if on_step is not None else (lambda c, i, t: None)
+
+    def paced(c, i, t):
+        if on_step is not None:
+            on_step(c, i, t)
+        pacer(t)
+
+    return paced
+
+
+def _look_at_throw(c, spoon_start_m, basket) -> None:
+    """Point the GUI's camera across the throw (as the rendered pictures look), arm and basket in view."""
+    start = np.asarray(spoon_start_m, dtype=float)
+    end = np.array([*basket.centre_xy_m, 0.0]) if basket is not None else start + np.array([1.0, 0.0, -start[2]])
+    along = end[:2] - start[:2]
+    span = float(np.hypot(*along))
+    along = along / span if span > 1e-6 else np.array([1.0, 0.0])
+    across = np.array([-along[1], along[0]])
+    if across.sum() < 0:
+        across = -across
+    # pybullet's camera at yaw Y looks along the horizontal direction at angle Y + 90 degrees.
+    yaw = float(np.degrees(np.arctan2(-across[1], -across[0]))) - 90.0
+    c.resetDebugVisualizerCamera(cameraDistance=1.0 + 1.2 * span, cameraYaw=yaw, cameraPitch=-15.0,
+                                 cameraTargetPosition=(0.5 * (start + end) + np.array([0.0, 0.0, 0.2])).tolist())
+
+
 def simulate_throw(
     scene: SceneSpec,
     positions_m,
@@ -329,6 +358,14 @@ def simulate_throw(
         if np.max(np.abs(holder_q[:, 4])) > 1.3:
             return ThrowRecord(landed=False, failure="tool path tilts the spoon sideways by more than 1.3 rad "
                                                      "from its start orientation (holder singularity)")
+    from kinpractice.sim.world import WallClockPacer, default_gui, default_realtime
+
+    # In the GUI (``--gui``) the throw is watched: visual shapes, the floor and the basket,
+    # and the ball's whole flight stepped in pybullet.
+    gui = default_gui()
+    if gui:
+        with_surface_bodies = True
+        on_step = _watched(on_step, WallClockPacer() if default_realtime() else None)
     # Visual shapes only for pictures (a caller with setup/on_step may render); physics never uses them.
     visuals = with_surface_bodies or setup is not None or on_step is not None
     # A throw without pictures keeps its bodies for the next throw of the same scene
@@ -342,7 +379,7 @@ def simulate_throw(
         reuse_key = (scene, "arm", tuple(float(v) for v in arm_base_position_m))
     else:
         reuse_key = (scene, quats_wxyz[0].tobytes())
-    c = fresh_client(dt, scene.solver_iterations, for_pictures=visuals, reuse_key=reuse_key)
+    c = fresh_client(dt, scene.solver_iterations, for_pictures=visuals, reuse_key=reuse_key, gui=gui)
     # Ball at rest on the cup plate centre, nudged by the placement noise.
     s = scene.spoon
     r = scene.ball_radius_m
@@ -390,6 +427,8 @@ def simulate_throw(
             c.setCollisionFilterGroupMask(ball, -1, BALL_GROUP, BALL_MASK)
     # Kept only if the throw ends in a finite state (set below); else the next one empties the world.
     c.kept = c.kept_key = None
+    if gui:
+        _look_at_throw(c, positions_m[0], basket)
     if setup is not None:
         setup(c)
     # The loop calls pybullet's functions directly with the client id and keeps the
@@ -570,7 +609,7 @@ def simulate_throw(
                     arm_segments = np.stack([joints_p[:-1], joints_p[1:]], axis=1)
             if _clear_of_spoon(p, ball_v[-1], i + 1, spoon_points, r, g, dt,
                                arm_segments=arm_segments if by_arm else None):
-                if visuals:  # pybullet steps the rest of the flight: without the spoon, cheaper
+                if visuals and not gui:  # pybullet steps the rest of the flight: without the spoon, cheaper
                     c.removeBody(sid)
                 i += 1
                 break
