@@ -111,3 +111,42 @@ def test_missing_figure_is_a_value_error(tmp_path):
     with pytest.raises(ValueError, match="does not exist"):
         write_report(_pouring_summary(), {"fig3": "nope.png"}, tmp_path / "report.html")
     assert not (tmp_path / "report.html").exists()
+
+
+def _chromium():
+    import shutil
+
+    return next((p for p in (shutil.which("chromium"), shutil.which("chromium-browser"),
+                             shutil.which("google-chrome")) if p), None)
+
+
+@pytest.mark.gui
+def test_report_renders_in_a_real_browser_with_its_figures(tmp_path):
+    """Headless Chromium shows the page: the screenshot has the embedded figure's colour in it."""
+    import subprocess
+
+    from PIL import Image
+
+    browser = _chromium()
+    if browser is None:
+        pytest.skip("no chromium (apt-get install chromium); the browser check needs it")
+    (tmp_path / "figures").mkdir()
+    colour = (10, 120, 240)
+    big = tmp_path / "figures" / "fig3.png"
+    Image.fromarray(np.full((300, 400, 3), colour, dtype=np.uint8)).save(big, format="PNG")
+    page = write_report(_pouring_summary(), {"fig3": "figures/fig3.png"}, tmp_path / "report.html")
+    shot = tmp_path / "shot.png"
+    # No network at all: the proxy is a closed port, so any fetch the page tried would fail.
+    run = subprocess.run([browser, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+                          "--disable-background-networking", "--disable-component-update", "--disable-sync",
+                          "--proxy-server=127.0.0.1:9", f"--user-data-dir={tmp_path / 'profile'}",
+                          "--window-size=1200,3000", f"--screenshot={shot}", page.as_uri()],
+                         capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0 and shot.exists(), run.stderr[-2000:]
+    pixels = np.asarray(Image.open(shot).convert("RGB"))
+    assert pixels.shape[:2] == (3000, 1200)
+    # The figure is drawn: a block of its exact colour, at least a tenth of its own area.
+    match = np.all(pixels == np.array(colour, dtype=np.uint8), axis=2)
+    assert match.sum() >= 0.1 * 300 * 400
+    # And the page has text on it (dark pixels), not only the figure.
+    assert (pixels.max(axis=2) < 80).sum() > 1000
