@@ -61,10 +61,10 @@ class LearningConfig:
         Roll-outs per run, the first at the start movement.
     sigma_latent : float
         Exploration in latent space, as a fraction of the range of each latent
-        variable over the training movements. 0.35: on the pybullet throwing task
-        (seed 0 database, L = 4 on 200 throws, 10 runs x 30 throws, exact reward)
-        0.08 / 0.15 / 0.25 / 0.35 / 0.5 gave a mean first hit after 15.3 (4 of 10
-        runs hit) / 18.0 / 11.6 / 9.6 / 8.9 throws, with 0 / 0 / 2 / 4 / 8 failed throws.
+        variable over the training movements. 0.35 is the base step of the
+        reproduction's tuning grid (:mod:`~kinpractice.experiments.latent_tuning`), which
+        scales it and the parameter-space exploration by the same factors and picks
+        each space's step on tuning targets and seeds disjoint from the evaluation.
     latent_margin : float
         The latent search box is the training range widened by this fraction
         on each side (then cut to the tanh range [-1, 1]).
