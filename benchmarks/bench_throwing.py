@@ -39,7 +39,8 @@ import pybullet
 
 from kinpractice.tasks.throwing import ThrowingTask, simulate_throw
 from kinpractice.tasks.throwing._session import fresh_client
-from kinpractice.tasks.throwing.arm_path import ARM_BASE_POSITION_M, default_spoon_chain, plan_joint_path
+from kinpractice.tasks.throwing.arm_path import (ARM_BASE_POSITION_M, ARM_BASE_QUAT_WXYZ, default_spoon_chain,
+                                                 plan_joint_path)
 from kinpractice.tasks.throwing.task import DEMO_Q_START
 
 
@@ -142,8 +143,9 @@ def bare_loop(task, path, rec, seed: int, repeats: int = 1):
     for _ in range(repeats):
         c = _bare_client(dt, scene.solver_iterations)
         with c_stdout_silenced():
-            arm = c.loadURDF(arm_with_spoon_urdf_path(s), basePosition=list(ARM_BASE_POSITION_M), useFixedBase=True,
-                             flags=c.URDF_USE_INERTIA_FROM_FILE)
+            w, x, y, z = ARM_BASE_QUAT_WXYZ
+            arm = c.loadURDF(arm_with_spoon_urdf_path(s), basePosition=list(ARM_BASE_POSITION_M),
+                             baseOrientation=[x, y, z, w], useFixedBase=True, flags=c.URDF_USE_INERTIA_FROM_FILE)
         joints = list(range(7))
         hinge = 7
         for j, a in zip(joints, path.q[0]):

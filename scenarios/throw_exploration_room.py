@@ -10,8 +10,11 @@ pose noises scaled along), ``--throws`` perturbed demonstrations are thrown per
 seed (``--seeds``), with the arm in the physics. Reported per step and seed:
 the fraction of failed throws and their reasons, how far the landings move from
 the unperturbed throw's (mean, and the landing spread: standard deviations of x
-and y), and how many balls touched the arm. The set-up has room to explore at a
-step whose mean landing move is 0.1 m or more while at most 10 % of the throws fail.
+and y), and the fraction of landed throws whose ball touched the robot (the
+arm's links or the torso, from pybullet's contact points while the arm is in the
+world; ``ball_touched_arm`` of the throw's measurements). The set-up has room to
+explore at a step whose mean landing move is 0.1 m or more while at most 10 % of
+the throws fail and few balls touch the robot.
 
 Run: ``nice python scenarios/throw_exploration_room.py [--throws 200] [--seeds 0 1 2]``.
 """
@@ -85,7 +88,7 @@ def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--throws", type=int, default=200, help="perturbed throws per step and seed")
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
-    ap.add_argument("--sigma-weights", type=float, nargs="+", default=[0.02, 0.05, 0.1],
+    ap.add_argument("--sigma-weights", type=float, nargs="+", default=[0.005, 0.01, 0.015, 0.02],
                     help="weight noise, fraction of each dimension's largest weight")
     ap.add_argument("--pose-m-per-weight", type=float, default=0.1,
                     help="start and goal position noise (m) per unit of sigma-weights")

@@ -323,10 +323,10 @@ def test_exploration_noise_columns_and_modes_need_a_task_that_offers_them():
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    "the demonstrated throw's ball now clears the arm, but the throw sits between two cliffs: "
-    "+0.1 of elbow amplitude lags the elbow by 0.055 rad (> the task's 0.05: a failed throw) and "
-    "-0.05 drops the ball on the shoulder; +0.1 rad of shoulder yaw turns the landing by only "
-    "+0.04 rad (-0.1 rad: -0.16), so the modes are not the linear turn/lengthen this test asks"))
+    "the demonstrated throw's ball now clears the arm and +0.1 of elbow amplitude lengthens it by "
+    "0.31 m (inside the bounds), but +0.1 of the shoulder-yaw mode turns the landing by -0.005 rad "
+    "(-0.1: -0.08 rad): with the torso leaning forward, joint 1's mode is not the linear turn this "
+    "test asks"))
 def test_arm_modes_turn_and_lengthen_the_real_throw():
     # On the pybullet task: +0.1 rad of shoulder yaw turns the landing direction by
     # +0.20 rad (measured; -0.1 rad turns it by -0.08: the throw is not linear in the

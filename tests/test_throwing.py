@@ -215,8 +215,8 @@ def test_cli_record_and_render_throwing(tmp_path):
 
     db = tmp_path / "throw.db"
     queries = tmp_path / "q.json"
-    # Where the teacher's unaimed flick lands (about 0.79 m, 0.46 rad): the aim ends at once.
-    queries.write_text("[[0.79, 0.46]]")
+    # Where the teacher's unaimed flick lands (about 1.12 m, 0.25 rad): the aim ends at once.
+    queries.write_text("[[1.12, 0.25]]")
     assert main(["record", "throwing", "--out", str(db), "--queries", str(queries), "--no-progress"]) == 0
     movements = KnowledgeBase(db).movements("throwing")
     # One aimed demonstration: a 7-DoF joint DMP with 25 basis functions (the structured-exploration

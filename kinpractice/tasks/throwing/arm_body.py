@@ -199,8 +199,8 @@ class ArmWithSpoon:
 
     @classmethod
     def load(cls, client, spec: SpoonSpec, timestep_s: float, base_position_m, q_init,
-             with_visuals: bool = False) -> "ArmWithSpoon":
-        """Load the arm with the spoon into ``client`` at rest at ``q_init`` (radians)."""
+             with_visuals: bool = False, base_quat_wxyz=(1.0, 0.0, 0.0, 0.0)) -> "ArmWithSpoon":
+        """Load the arm with the spoon into ``client`` at rest at ``q_init`` (radians), torso at the given pose."""
         from kinpractice.sim._silence import c_stdout_silenced
         from kinpractice.sim.arm import Arm
         from kinpractice.sim.urdf import ARM_JOINTS
@@ -209,7 +209,8 @@ class ArmWithSpoon:
         # spoon's handle are part of arm_left_7_link, :func:`merge_fixed_descendants`):
         # 8 links instead of 19, so a step costs half as much, with the same rigid bodies.
         with c_stdout_silenced():
-            arm = Arm(_ClientWorld(client, timestep_s), base_position_m=base_position_m, q_init=q_init,
+            arm = Arm(_ClientWorld(client, timestep_s), base_position_m=base_position_m,
+                      base_quat_wxyz=base_quat_wxyz, q_init=q_init,
                       urdf_path=arm_with_spoon_urdf_path(spec, with_visuals))
         body = arm.body_id
         names = {client.getJointInfo(body, j)[1].decode(): j for j in range(client.getNumJoints(body))}

@@ -45,6 +45,15 @@ FOLLOW_ROT_TOL_RAD = np.deg2rad(1.0)
 
 #: Torso (torso_2_link) position in the world, metres (as the sim's Arm default).
 ARM_BASE_POSITION_M = (0.0, 0.0, 1.0)
+#: Torso pitch, radians: the torso leans forward (a rotation about the world y axis), as the
+#: Talos torso's pitch joint can. Upright (0), the flick's ball flies over the shoulder a few
+#: centimetres above it: a throw of the exploration slightly slower than the demonstration's
+#: drops on the shoulder (13-17 % of the throws at weight noise 0.005); leaning forward by
+#: 0.2 rad turns the release forward, the ball lands 0.3-0.4 m farther and clears the shoulder
+#: (0 of 60 explored throws at noise 0.01, seed 100).
+ARM_BASE_PITCH_RAD = 0.2
+#: Torso orientation in the world, unit quaternion (w, x, y, z).
+ARM_BASE_QUAT_WXYZ = (float(np.cos(ARM_BASE_PITCH_RAD / 2)), 0.0, float(np.sin(ARM_BASE_PITCH_RAD / 2)), 0.0)
 
 
 @functools.lru_cache(maxsize=1)
@@ -53,13 +62,21 @@ def default_spoon_chain():
     return spoon_chain()
 
 
-def spoon_chain(base_position_m=ARM_BASE_POSITION_M):
-    """The arm's kinematic chain with the spoon frame S as its tool frame."""
-    from kinpractice.sim.kinematics import KinematicChain
+def spoon_chain(base_position_m=None, base_quat_wxyz=None):
+    """The arm's kinematic chain with the spoon frame S as its tool frame (torso pose: the defaults)."""
+    from kinpractice.sim.kinematics import KinematicChain, pose_matrix
 
-    base = np.eye(4)
-    base[:3, 3] = np.asarray(base_position_m, dtype=float)
+    base = pose_matrix(ARM_BASE_POSITION_M if base_position_m is None else base_position_m,
+                       ARM_BASE_QUAT_WXYZ if base_quat_wxyz is None else base_quat_wxyz)
     return KinematicChain(base_in_world=base, tool_in_flange=SPOON_IN_FLANGE)
+
+
+def chain_at(base_position_m, base_quat_wxyz):
+    """:func:`spoon_chain` at a torso pose; the cached default chain when it is the default pose."""
+    if (tuple(map(float, base_position_m)) == tuple(ARM_BASE_POSITION_M)
+            and tuple(map(float, base_quat_wxyz)) == tuple(ARM_BASE_QUAT_WXYZ)):
+        return default_spoon_chain()
+    return spoon_chain(base_position_m, base_quat_wxyz)
 
 
 def _pchip_edge(h0, h1, m0, m1):
@@ -206,6 +223,37 @@ def plan_joint_path(chain, t_s, positions_m, quats_wxyz, q_start, ik_rate_hz: fl
                         f"(position error {pe[k] * 1000:.1f} mm, orientation error {np.rad2deg(re[k]):.1f} deg)")
         return path
     q, qd = pchip(t[idx], q_ik, t)
+    return _checked(chain, path, q, qd, velocity_margin)
+
+
+def joint_path(chain, t_s, q, qd, velocity_margin: float = 1.0) -> JointPath:
+    """A given joint path (radians, rad/s at times ``t_s``) checked against the URDF limits, with its tool poses.
+
+    For movements that are joint paths already (joint-space DMPs): the arm follows
+    them as they are, no IK in between. A path that passes a position limit by at most
+    ``JOINT_LIMIT_SLACK_RAD`` is held at the limit there (as the arm's controller would
+    hold it): a DMP fitted to a recording that touches a limit (the teacher's guiding
+    takes ``arm_left_2_joint`` to 0) undershoots it by its fitting error. Farther is a
+    joint limit failure.
+    """
+    t = np.asarray(t_s, dtype=float)
+    q = np.array(q, dtype=float)
+    qd = np.array(qd, dtype=float)
+    lower, upper = chain.lower, chain.upper
+    held = ((q < lower) & (q >= lower - JOINT_LIMIT_SLACK_RAD)) | ((q > upper) & (q <= upper + JOINT_LIMIT_SLACK_RAD))
+    if held.any():
+        q = np.where(held, np.clip(q, lower, upper), q)
+        qd = np.where(held, 0.0, qd)
+    return _checked(chain, JointPath(t_s=t), q, qd, velocity_margin)
+
+
+#: How far (radians) a joint path may pass a position limit and be held at it (:func:`joint_path`).
+JOINT_LIMIT_SLACK_RAD = 0.02
+
+
+def _checked(chain, path: JointPath, q, qd, velocity_margin: float) -> JointPath:
+    """``path`` with the dense joint path q, qd, or the first joint limit it exceeds as its failure."""
+    t = path.t_s
     lower, upper, vmax = chain.lower, chain.upper, chain.velocity_limits * velocity_margin
     for name, viol in (("below its lower", q < lower - 1e-6), ("above its upper", q > upper + 1e-6),
                        ("faster than its", np.abs(qd) > vmax)):

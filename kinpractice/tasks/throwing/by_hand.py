@@ -73,7 +73,7 @@ class ThrowingTeachingScene:
     def __init__(self, task, query, kb, seed: int = 0, gui: bool | None = None):
         from kinpractice.primitives.quaternion import quaternion_from_matrix
         from kinpractice.sim import Arm, PhysicsSettings, World
-        from kinpractice.tasks.throwing.arm_path import ARM_BASE_POSITION_M, SPOON_IN_FLANGE
+        from kinpractice.tasks.throwing.arm_path import ARM_BASE_POSITION_M, ARM_BASE_QUAT_WXYZ, SPOON_IN_FLANGE
         from kinpractice.tasks.throwing.task import DEMO_Q_START
         from kinpractice.tasks.throwing.teacher import COMPLIANT_DAMPING
 
@@ -87,7 +87,8 @@ class ThrowingTeachingScene:
         self.world = World(gui=gui, settings=settings)
         try:
             c = self.world.client
-            self.arm = Arm(self.world, base_position_m=ARM_BASE_POSITION_M, q_init=DEMO_Q_START)
+            self.arm = Arm(self.world, base_position_m=ARM_BASE_POSITION_M, base_quat_wxyz=ARM_BASE_QUAT_WXYZ,
+                           q_init=DEMO_Q_START)
             body, mass, com_s = _rigid_spoon(c, task.scene.spoon)
             com_in_flange = SPOON_IN_FLANGE[:3, :3] @ com_s + SPOON_IN_FLANGE[:3, 3]
             self.arm.attach_tool(body, com_in_flange, quaternion_from_matrix(SPOON_IN_FLANGE[:3, :3]))

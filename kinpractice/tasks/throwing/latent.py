@@ -153,8 +153,8 @@ def arm_modes(task, theta0, tau_s: float) -> dict[str, np.ndarray]:
 
         d = (F(q_{+h}) - F(q_{-h})) / (2 h),  h = ``ARM_MODE_STEP``,
 
-    with ``shoulder_yaw``: q_s = q + s e_1 (arm_left_1_joint, whose axis is
-    vertical: the throw turns about it, s radians), and ``elbow_amplitude``:
+    with ``shoulder_yaw``: q_s = q + s e_1 (arm_left_1_joint, whose axis is the
+    torso's vertical: the throw turns about it, s radians), and ``elbow_amplitude``:
     q_s4(t) = q_4(0) + (1 + s)(q_4(t) - q_4(0)) (the elbow's flexion scaled). The
     differences cancel the fit's own error (a refit of q itself lands 5 cm from
     ``theta0``). Raises ValueError for a task without an arm or a start throw the

@@ -54,7 +54,7 @@ def render_throw(task, movement, query, out_path, seed: int = 0, fps: float = 20
     picture); ``out_path`` None writes no file.
     """
     from kinpractice.sim.camera import Camera
-    from kinpractice.tasks.throwing.arm_path import ARM_BASE_POSITION_M, plan_joint_path, spoon_chain
+    from kinpractice.tasks.throwing.arm_path import ARM_BASE_POSITION_M, ARM_BASE_QUAT_WXYZ, plan_joint_path, spoon_chain
     from kinpractice.tasks.throwing.scene import simulate_throw
     from kinpractice.tasks.throwing.task import DEMO_Q_START
 
@@ -67,7 +67,8 @@ def render_throw(task, movement, query, out_path, seed: int = 0, fps: float = 20
     if path.failure is not None:
         raise ValueError(f"this throw cannot be executed, nothing to render: {path.failure}")
     preview = simulate_throw(task.scene, path.positions_m, path.quats_wxyz, target, seed=seed,
-                             joint_path=(path.q, path.qd), arm_base_position_m=ARM_BASE_POSITION_M)
+                             joint_path=(path.q, path.qd), arm_base_position_m=ARM_BASE_POSITION_M,
+                             arm_base_quat_wxyz=ARM_BASE_QUAT_WXYZ)
     points = throw_camera_points(task, preview, target)
     state = {}
     frames = [] if frames_out is None else frames_out
@@ -84,7 +85,8 @@ def render_throw(task, movement, query, out_path, seed: int = 0, fps: float = 20
 
     rec = simulate_throw(task.scene, path.positions_m, path.quats_wxyz, target, seed=seed, setup=setup,
                          on_step=on_step, with_surface_bodies=True, joint_path=(path.q, path.qd),
-                         arm_base_position_m=ARM_BASE_POSITION_M)
+                         arm_base_position_m=ARM_BASE_POSITION_M,
+                             arm_base_quat_wxyz=ARM_BASE_QUAT_WXYZ)
     if out_path is not None:
         Camera.save_gif(frames, Path(out_path), fps=fps)
     out = {"frames": len(frames), "landed": bool(rec.landed), "failure": rec.failure}

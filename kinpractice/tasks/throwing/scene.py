@@ -116,7 +116,8 @@ class ThrowRecord:
     kinematics of the measured joints) from the planned one; and
     ``peak_torque_fraction``, the largest |applied motor torque| / URDF effort
     (1.0: a motor saturated); ``ball_touched_arm``, whether the ball touched the
-    arm's links other than the hand and spoon (e.g. fell on the upper arm).
+    arm's links other than the hand and spoon, or the torso link the arm hangs on (e.g. fell on
+    the shoulder).
     """
 
     landed: bool
@@ -216,20 +217,20 @@ def _clear_of_spoon(p, v, i_next: int, spoon_points: np.ndarray, ball_radius_m: 
 
 
 def _arm_tracking(rec: ThrowRecord, states, arm_q, positions_m, effort_limits, n_settle: int,
-                  base_position_m) -> None:
+                  base_position_m, base_quat_wxyz=(1.0, 0.0, 0.0, 0.0)) -> None:
     """Fill the arm's tracking measurements of ``rec`` from the joint states read after every step.
 
     Step k of the settling should be at the start sample, step k of the motion at
     sample k + 1 (the motor target of that step).
     """
-    from kinpractice.tasks.throwing.arm_path import default_spoon_chain, fk_batch, spoon_chain
+    from kinpractice.tasks.throwing.arm_path import chain_at, fk_batch
 
     q = np.array([[st[0] for st in row[:7]] for row in states], dtype=float)
     tau = np.array([[st[3] for st in row[:7]] for row in states], dtype=float)
     m = q.shape[0]
     q_des = np.concatenate([np.broadcast_to(arm_q[0], (n_settle, 7)), arm_q[1:]])[:m]
     p_des = np.concatenate([np.broadcast_to(positions_m[0], (n_settle, 3)), positions_m[1:]])[:m]
-    chain = spoon_chain(base_position_m) if tuple(base_position_m) != (0.0, 0.0, 1.0) else default_spoon_chain()
+    chain = chain_at(base_position_m, base_quat_wxyz)
     p = fk_batch(chain, q)[0]
     rec.joint_positions_rad = q
     rec.arm_steps = m
@@ -287,8 +288,9 @@ def simulate_throw(
     setup: Callable[[object], None] | None = None,
     with_surface_bodies: bool = False,
     joint_path=None,
-    arm_base_position_m=(0.0, 0.0, 1.0),
+    arm_base_position_m=None,
     full_physics: bool = False,
+    arm_base_quat_wxyz=None,
 ) -> ThrowRecord:
     """Drive the spoon along a tool path (one sample per step) and measure the ball.
 
@@ -318,8 +320,12 @@ def simulate_throw(
         step); ``positions_m, quats_wxyz`` are then the spoon path it plans
         (forward kinematics of ``q``), which places the ball and bounds where the
         spoon can be. None: the spoon alone on its holder follows the tool path.
-    arm_base_position_m : (3,)
-        World position of the arm's torso_2_link, metres.
+    arm_base_position_m : (3,), optional
+        World position of the arm's torso_2_link, metres (default: the task's,
+        :data:`~kinpractice.tasks.throwing.arm_path.ARM_BASE_POSITION_M`).
+    arm_base_quat_wxyz : (4,), optional
+        Its orientation in the world, unit quaternion w, x, y, z (default: the task's,
+        :data:`~kinpractice.tasks.throwing.arm_path.ARM_BASE_QUAT_WXYZ`).
     full_physics : bool
         Step everything in pybullet until the landing (no free flight in numpy,
         the arm and spoon stay in the world); the tests compare it with the
@@ -333,7 +339,13 @@ def simulate_throw(
         state became NaN, or the ball did not land within ``max_flight_s``
         after the motion.
     """
+    from kinpractice.tasks.throwing import arm_path as _arm_path
     from kinpractice.tasks.throwing._session import fresh_client, pybullet_module
+
+    if arm_base_position_m is None:
+        arm_base_position_m = _arm_path.ARM_BASE_POSITION_M
+    if arm_base_quat_wxyz is None:
+        arm_base_quat_wxyz = _arm_path.ARM_BASE_QUAT_WXYZ
 
     positions_m = np.asarray(positions_m, dtype=float)
     quats_wxyz = np.asarray(quats_wxyz, dtype=float)
@@ -376,7 +388,8 @@ def simulate_throw(
     if visuals:
         reuse_key = None
     elif by_arm:
-        reuse_key = (scene, "arm", tuple(float(v) for v in arm_base_position_m))
+        reuse_key = (scene, "arm", tuple(float(v) for v in arm_base_position_m),
+                     tuple(float(v) for v in arm_base_quat_wxyz))
     else:
         reuse_key = (scene, quats_wxyz[0].tobytes())
     c = fresh_client(dt, scene.solver_iterations, for_pictures=visuals, reuse_key=reuse_key, gui=gui)
@@ -403,7 +416,8 @@ def simulate_throw(
         if by_arm:
             from kinpractice.tasks.throwing.arm_body import ArmWithSpoon
 
-            spoon = ArmWithSpoon.load(c, scene.spoon, dt, arm_base_position_m, arm_q[0], with_visuals=visuals)
+            spoon = ArmWithSpoon.load(c, scene.spoon, dt, arm_base_position_m, arm_q[0], with_visuals=visuals,
+                                      base_quat_wxyz=arm_base_quat_wxyz)
         else:
             spoon = Spoon(c, scene.spoon, quats_wxyz[0], positions_m[0], quats_wxyz[0], dt, with_visuals=visuals,
                           start_holder_q=holder_q[0])
@@ -598,10 +612,9 @@ def simulate_throw(
                 spoon_points = positions_m[:, None, :] + np.einsum("tij,kj->tki", matrices_from_wxyz(quats_wxyz),
                                                                    points_s)
                 if by_arm:
-                    from kinpractice.tasks.throwing.arm_path import default_spoon_chain, spoon_chain
+                    from kinpractice.tasks.throwing.arm_path import chain_at
 
-                    chain = spoon_chain(arm_base_position_m) if tuple(arm_base_position_m) != (0.0, 0.0, 1.0) \
-                        else default_spoon_chain()
+                    chain = chain_at(arm_base_position_m, arm_base_quat_wxyz)
                     frames = chain.joint_frames(arm_q[-1])
                     # Shoulder, elbow, wrist and flange in the final (held) pose: the link axes.
                     joints_p = np.stack([chain.base_in_world[:3, 3], frames[1, :3, 3], frames[3, :3, 3],
@@ -664,7 +677,8 @@ def simulate_throw(
         rec.tracking_error_m = tracking
     rec.ball_touched_arm = arm_touched
     if by_arm and arm_states:
-        _arm_tracking(rec, arm_states, arm_q, positions_m, spoon.effort_limits, n_settle, arm_base_position_m)
+        _arm_tracking(rec, arm_states, arm_q, positions_m, spoon.effort_limits, n_settle, arm_base_position_m,
+                      arm_base_quat_wxyz)
     if failure is None and not np.all(np.isfinite(rec.ball_velocities_m_s)):
         failure = rec.failure = "ball state became NaN"
     if failure is None and 0 <= last_contact < n - 1:

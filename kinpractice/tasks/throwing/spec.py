@@ -18,8 +18,8 @@ query is the basket position (distance metres, angle radians):
   of the basket (Nelder-Mead on ``(delta, a)``). The last DMP is the demonstration, stored with its throw's
   reward;
 - the task the structured search executes is :class:`JointSpaceThrowing`:
-  the joint DMP's rollout, by the spoon chain's forward kinematics, becomes
-  the spoon path :meth:`ThrowingTask.execute_path` throws along;
+  the joint DMP's rollout is the joint path the arm follows
+  (:meth:`ThrowingTask.execute_joints`);
 - test queries: a 3 x 3 grid strictly inside the demonstrated box;
 - metrics: the landing error (metres, from the ball's landing point) and
   whether the ball ended in the basket;
@@ -40,16 +40,17 @@ __all__ = ["ThrowingSpec", "JointSpaceThrowing", "AIM_TOLERANCE_M", "DEMONSTRATI
 #: basket's inner radius; throws 0.01 rad apart scatter by about 1 cm).
 AIM_TOLERANCE_M = 0.05
 #: Basket positions of the demonstrations: corners of this box, (distance m, angle rad) low and high.
-#: Around where the unaimed flick lands (about 0.76 m, 0.47 rad, seed 0), where turning the shoulder
-#: turns the landing a little less than one to one and a little more elbow swing throws farther (0.05
-#: more: 0.92 m). Less swing than the demonstration's drops the ball on the robot's own shoulder, so
-#: the box starts at the demonstration's distance.
-DEMONSTRATION_BOX = ((0.78, 0.3), (0.92, 0.7))
+#: Around where the unaimed flick lands (about 1.12 m, 0.25 rad, seed 0), where turning the shoulder
+#: turns the landing by about half its angle (the torso leans forward, so the turn also shortens the
+#: throw a little) and more elbow swing throws farther (0.04 more: 1.25 m).
+DEMONSTRATION_BOX = ((1.0, 0.15), (1.25, 0.5))
 #: The teacher's first guess: landing angle per radian of shoulder turn, landing distance (metres) per
 #: unit of added elbow swing, both measured on the unaimed flick (seed 0).
-AIM_GAIN = (0.9, 3.2)
+AIM_GAIN = (0.5, 3.4)
 #: Offsets of the aiming's coarse grid from its first guess: shoulder turns (rad) and added elbow swings.
 AIM_GRID = (np.array([0.0, -0.08, 0.08, -0.16, 0.16]), np.array([0.0, -0.02, 0.02, 0.04, -0.04]))
+#: Still hold appended to the recorded joint path before the DMP fit, seconds (see ``demonstrate``).
+FIT_HOLD_S = 0.1
 #: Basis functions per joint of the demonstrations' DMPs.
 N_BASIS = 25
 #: A joint DMP is rolled out for this many tau: until its phase has decayed to exp(-3) and the arm
@@ -115,9 +116,10 @@ class JointSpaceThrowing:
         if not np.all(np.isfinite(tr.y)):
             return Outcome(0.0, {"target_x": float(target[0]), "target_y": float(target[1])}, {},
                            "DMP rollout produced NaN or inf")
-        pos, quat = self.spoon_path(tr.y)
-        return self.throwing.execute_path(np.asarray(tr.t), pos, quat, target, seed=seed, reward=reward,
-                                          q_start=tr.y[0])
+        # A joint DMP's rollout is the joint path itself: the arm follows it (no IK round trip,
+        # which near the joint limits can pick other joint angles than the DMP's).
+        return self.throwing.execute_joints(np.asarray(tr.t), np.asarray(tr.y), np.asarray(tr.yd), target,
+                                            seed=seed, reward=reward)
 
 
 def _aimed_path(q: np.ndarray, delta_rad: float, amplitude: float) -> np.ndarray:
@@ -242,6 +244,14 @@ class ThrowingSpec(TaskSpec):
         keep = np.asarray(rec.t) >= LEAD_IN_S - 1e-9
         t = np.asarray(rec.t)[keep] - LEAD_IN_S
         q = np.asarray(rec.y)[keep]
+        # The guided arm still creeps at the end of the recording (the wrist by ~0.01 rad per
+        # 0.1 s); a DMP fitted to that keeps pushing after tau, where its last basis function
+        # acts alone (the wrist's motion is small, so its weights are large): rolled out to
+        # ROLLOUT_TAUS it swung joint 5 at 2.8 rad/s. A still hold appended to the recording
+        # makes its DMP end at rest (0.24 rad/s at most).
+        n_hold = int(round(FIT_HOLD_S / task.throwing.scene.timestep_s))
+        t = np.concatenate([t, t[-1] + task.throwing.scene.timestep_s * np.arange(1, n_hold + 1)])
+        q = np.vstack([q, np.repeat(q[-1:], n_hold, axis=0)])
         dmp, outcome, info = self.aim(task, t, q, query, seed=seed)
         extra = {"teacher": info}
         if outcome.failure:

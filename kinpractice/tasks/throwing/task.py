@@ -30,7 +30,8 @@ import numpy as np
 
 from kinpractice.tasks.base import Outcome, QuerySpace
 from kinpractice.tasks.throwing import rewards as _rewards
-from kinpractice.tasks.throwing.arm_path import ARM_BASE_POSITION_M, default_spoon_chain, plan_joint_path
+from kinpractice.tasks.throwing import arm_path as _arm_path
+from kinpractice.tasks.throwing.arm_path import default_spoon_chain, plan_joint_path
 from kinpractice.tasks.throwing.scene import SceneSpec, ThrowRecord, simulate_throw
 # The demonstrated throw's script lives with its teacher; re-exported here for the callers of the task.
 from kinpractice.tasks.throwing.teacher import DEMO_FLICK_S, DEMO_HOLD_S, DEMO_Q_END, DEMO_Q_START, demonstrate_throw
@@ -48,7 +49,8 @@ class ThrowingTask:
     angle_range_rad : (float, float)
         Query bounds of the basket direction, radians (0 ahead, + to the left).
         The defaults cover where the arm's throws land: the demonstration (with the
-        arm in the physics) at about 0.79 m, 0.47 rad (seed 0), its variations to either side.
+        arm in the physics) at 1.04-1.19 m, 0.23-0.28 rad (teacher seeds 0-4), and the
+        throws of PoWER's exploration from it to either side.
     ik_rate_hz : float
         IK samples per second of the tool path.
     velocity_margin : float
@@ -56,15 +58,19 @@ class ThrowingTask:
     max_tracking_error_rad : float
         A throw whose arm lags its planned joint path by more than this (any
         joint, any step of the settling and the motion) failed: the arm cannot
-        execute it (its motors saturate at the URDF efforts).
+        execute it (its motors saturate at the URDF efforts). 0.08 rad: the
+        demonstrated flick saturates the elbow and lags by 0.02-0.03 rad (1-1.5 cm of
+        spoon); the flicks of PoWER's exploration around it at weight noise 0.01 lag by
+        up to 0.08 rad (3.5 cm) while they follow the path's shape; a faster swing lags
+        more.
     """
 
     scene: SceneSpec = field(default_factory=SceneSpec)
-    distance_range_m: tuple[float, float] = (0.2, 1.0)
+    distance_range_m: tuple[float, float] = (0.3, 1.8)
     angle_range_rad: tuple[float, float] = (-0.4, 1.3)
     ik_rate_hz: float = 30.0
     velocity_margin: float = 1.0
-    max_tracking_error_rad: float = 0.05
+    max_tracking_error_rad: float = 0.08
     name: str = "throwing"
 
     def __post_init__(self) -> None:
@@ -159,11 +165,22 @@ class ThrowingTask:
         except (ValueError, FloatingPointError, np.linalg.LinAlgError) as exc:
             # A wild parameter vector (e.g. from a decoder) can make the path degenerate.
             return self._failed(target_xy_m, f"joint path planning failed: {exc}")
+        return self._execute_joint_path(path, target_xy_m, seed, reward, full_physics)
+
+    def execute_joints(self, t_s, q, qd, target_xy_m, seed: int = 0, reward: str = "exact",
+                       full_physics: bool = False) -> Outcome:
+        """Throw along a joint path (radians and rad/s at the simulation step): the arm follows it as it is."""
+        from kinpractice.tasks.throwing.arm_path import joint_path
+
+        path = joint_path(default_spoon_chain(), t_s, q, qd, velocity_margin=self.velocity_margin)
+        return self._execute_joint_path(path, target_xy_m, seed, reward, full_physics)
+
+    def _execute_joint_path(self, path, target_xy_m, seed: int, reward: str, full_physics: bool) -> Outcome:
         if path.failure is not None:
             return self._failed(target_xy_m, path.failure)
         rec = simulate_throw(self.scene, path.positions_m, path.quats_wxyz, target_xy_m, seed=seed,
-                             joint_path=(path.q, path.qd), arm_base_position_m=ARM_BASE_POSITION_M,
-                             full_physics=full_physics)
+                             joint_path=(path.q, path.qd), arm_base_position_m=_arm_path.ARM_BASE_POSITION_M,
+                             arm_base_quat_wxyz=_arm_path.ARM_BASE_QUAT_WXYZ, full_physics=full_physics)
         return self._outcome(rec, path, target_xy_m, reward)
 
     # ------------------------------------------------------------------ outcomes

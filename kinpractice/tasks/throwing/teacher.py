@@ -69,16 +69,16 @@ DEMO_Q_START = np.array([-0.5, 0.1, -2.35, -1.4, 0.0, 0.0, 0.0])
 #: pointing up and back. The swing sets whether the ball clears the robot's own shoulder: the
 #: ball flies forward over it, and with the earlier end at -2.25 rad it is released going
 #: almost straight up and drops on the shoulder; at -2.3 rad it is released
-#: at 2.8 m/s and lands 0.76 m away, clear of the arm.
+#: at about 2.8 m/s and flies clear of the arm.
 DEMO_Q_END = np.array([-0.5, 0.1, -2.35, -2.3, 0.0, 0.0, 0.0])
 #: Duration of the demonstrated flick, seconds, and the still hold after it. The arm's
-#: elbow motor (17.9 N m) saturates in the flick: a faster flick lags its path by more
-#: than the task's 0.05 rad (0.51 s: 0.059 rad), a slower one drops the ball on the
-#: shoulder (0.55 s). 129 steps (0.5375 s) lag by 0.015-0.03 rad; with the teacher's hand
-#: variation of seed 2 this flick still drops the ball on the shoulder (128 steps clear it,
-#: but fail more often under exploration). Flick and hold are whole steps, so the
-#: recording lasts exactly the DMP's tau.
-DEMO_FLICK_S = 129 / 240
+#: elbow motor (17.9 N m) saturates in the flick, so its speed is bounded on both sides:
+#: a slower flick drops the ball on the shoulder, a faster one lags its path by more.
+#: With the torso leaning forward (``arm_path.ARM_BASE_PITCH_RAD``), 130 steps (0.542 s)
+#: lag by 0.018-0.032 rad and the ball clears the shoulder with the teacher's hand
+#: variations of seeds 0-4. Flick and hold are whole steps, so the recording lasts
+#: exactly the DMP's tau.
+DEMO_FLICK_S = 130 / 240
 DEMO_HOLD_S = 0.25
 
 
@@ -98,13 +98,13 @@ def demonstrate_throw(task, seed: int = 0) -> ThrowDemonstration:
     """Guide the arm through the flick, record it, fit the CDMP (``seed`` drives the hand's variation)."""
     from kinpractice.primitives import CartesianDMP
     from kinpractice.sim import Arm, PhysicsSettings, World
-    from kinpractice.tasks.throwing.arm_path import ARM_BASE_POSITION_M, SPOON_IN_FLANGE
+    from kinpractice.tasks.throwing.arm_path import ARM_BASE_POSITION_M, ARM_BASE_QUAT_WXYZ, SPOON_IN_FLANGE
     from kinpractice.teach import Recorder, Teacher, guide
 
     dt = task.scene.timestep_s
     settings = PhysicsSettings(timestep_s=dt, solver_iterations=task.scene.solver_iterations)
     with World(settings=settings) as world:
-        arm = Arm(world, base_position_m=ARM_BASE_POSITION_M, q_init=DEMO_Q_START)
+        arm = Arm(world, base_position_m=ARM_BASE_POSITION_M, base_quat_wxyz=ARM_BASE_QUAT_WXYZ, q_init=DEMO_Q_START)
         chain = arm.chain
 
         def hand_path(t):
