@@ -4,8 +4,8 @@
   per iteration, one panel per search space, one line per reward system, shaded
   between the 25th and 75th percentile over the runs (failed roll-outs left out);
 - :func:`plot_first_hit` -- Fig. 5: mean and maximum number of roll-outs until
-  the first success, per reward system and search space (runs without one are
-  not in the bars; their count is written above them).
+  the first success, per reward system and search space, a run without one
+  counted as the budget + 1 (the successes are written above the bars).
 """
 
 from __future__ import annotations
@@ -59,29 +59,41 @@ def plot_error_curves(result: dict[str, Any], path, error_label: str = "error") 
 
 
 def plot_first_hit(result: dict[str, Any], path) -> str:
-    """Fig. 5: bars of mean (left) and maximum (right) roll-outs until the first success; returns the path."""
+    """Fig. 5: bars of the mean (left, with the standard deviation over runs) and maximum (right) roll-outs
+    until the first success, a run without one counted as the budget + 1 (so no case hides its misses;
+    the successes are written above the bars); returns the path."""
     summary = result["summary"]
     spaces = list(summary)
     rewards = list(next(iter(summary.values())))
-    fig = _figure(figsize=(10, 4))
+    fig = _figure(figsize=(11, 4.5))
     axes = fig.subplots(1, 2)
     width = 0.8 / len(spaces)
-    for ax, key, title in zip(axes, ("mean_throws_to_first_hit", "max_throws_to_first_hit"),
-                              ("average roll-outs until the first success",
-                               "maximum roll-outs until the first success")):
-        for s, space in enumerate(spaces):
-            values = [summary[space][r][key] for r in rewards]
-            x = np.arange(len(rewards)) + (s - (len(spaces) - 1) / 2) * width
-            bars = ax.bar(x, [0 if v is None else v for v in values], width, label=space)
-            for b, r in zip(bars, rewards):
-                info = summary[space][r]
+
+    def worst(info):
+        return info["n_iterations"] + 1 if info["runs_with_hit"] < info["runs"] else info["max_throws_to_first_hit"]
+
+    budget = max(summary[s][r]["n_iterations"] for s in spaces for r in rewards)
+    for ax, which, title in zip(axes, ("mean", "max"),
+                                ("mean roll-outs until the first success (misses as budget + 1)",
+                                 "maximum roll-outs until the first success (misses as budget + 1)")):
+        for k, space in enumerate(spaces):
+            infos = [summary[space][r] for r in rewards]
+            x = np.arange(len(rewards)) + (k - (len(spaces) - 1) / 2) * width
+            if which == "mean":
+                values = [i["mean_throws_to_first_hit_misses_as_budget_plus_1"] for i in infos]
+                err = [i["std_throws_to_first_hit_misses_as_budget_plus_1"] for i in infos]
+                bars = ax.bar(x, values, width, yerr=err, capsize=3, label=space)
+            else:
+                bars = ax.bar(x, [worst(i) for i in infos], width, label=space)
+            for b, info in zip(bars, infos):
                 ax.annotate(f"{info['runs_with_hit']}/{info['runs']}", (b.get_x() + b.get_width() / 2, b.get_height()),
                             ha="center", va="bottom", fontsize=7)
+        ax.axhline(budget + 1, color="gray", linestyle=":", linewidth=1)
         ax.set_xticks(np.arange(len(rewards)), rewards)
-        ax.set_ylim(bottom=0, top=max(1.0, ax.get_ylim()[1]))
+        ax.set_ylim(0, 1.25 * (budget + 1))
         ax.set_ylabel("roll-outs")
-        ax.set_title(title)
-        ax.legend(title="space (successes/runs)")
+        ax.set_title(title, fontsize=9)
+        ax.legend(title="space (successes/runs)", fontsize=7, title_fontsize=7, loc="upper left", ncol=len(spaces))
     fig.tight_layout()
     fig.savefig(os.fspath(path), dpi=100)
     return os.fspath(path)
