@@ -195,10 +195,10 @@ def test_one_file_task_runs_the_latent_pipeline_from_the_cli(task_dir):
         rollouts = kb.movements("tiny", "rollout", with_trajectory=False)
     # The vector of a 2-DoF DMP with 8 basis functions: 2 x 8 weights, tau, 2 goals.
     assert len(rollouts) == 12 and all(m.parameters.shape == (2 * 8 + 1 + 2,) for m in rollouts)
-    kinpractice(task_dir, "latent", "study", name, "--db", str(db), "--out", str(task_dir / "st"), "--sizes", "6,10",
+    kinpractice(task_dir, "latent", "study", name, "--db", str(db), "--out", str(task_dir / "st"), "--sizes", "6,8",
                 "--latent", "2", "--n-test", "2", "--max-epochs", "5", "--patience", "2", "--quiet")
     table = json.loads((task_dir / "st" / "study.json").read_text())
-    assert {r["database_size"] for r in table["rows"]} == {6, 10} and table["input_dim"] == 19
+    assert {r["database_size"] for r in table["rows"]} == {6, 8} and table["input_dim"] == 19
     kinpractice(task_dir, "latent", "learn", name, "--db", str(db), "--out", str(task_dir / "ln"), "--train-size",
                 "12", "--latent-dim", "2", "--max-epochs", "5", "--patience", "2", "--runs", "2", "--iterations",
                 "3", "--backend", "serial", "--quiet")
