@@ -133,7 +133,9 @@ def test_reproduce_pipeline_tiny_writes_summary_and_figures(tmp_path):
     from kinpractice.experiments.latent_reproduction import ReproduceSizes, reproduce_latent
 
     sizes = ReproduceSizes(database_sizes=(10, 20), latent_sizes=(2, 3), n_test=8, training=TINY_TRAINING,
-                           model_latent_dim=2, model_training_throws=20, n_runs=2, n_iterations=3)
+                           model_latent_dim=2, model_training_throws=20, n_runs=2, n_iterations=3, n_targets=8,
+                           study_seeds=(0, 1), tuning_factors=(0.5, 2.0), tuning_runs=2, tuning_iterations=3,
+                           spread_samples=2)
     cfg = C.CollectConfig(iterations_per_target=4, batch_targets=2)
     setup = TL.synthetic_latent_setup()
     summary = reproduce_latent(setup, tmp_path / "rep", sizes, collect=cfg)
@@ -321,10 +323,10 @@ def test_exploration_noise_columns_and_modes_need_a_task_that_offers_them():
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    "with the arm in the physics the demonstrated throw's ball falls onto the robot's upper arm "
-    "(ball_touched_arm = 1) and rolls off it, so the landing is not monotonic in the arm modes "
-    "(+-0.05 rad of shoulder yaw both turn it the same way; +0.1 rad exceeds the wrist's velocity "
-    "limit); the demonstrated throw has to be redesigned so the ball clears the arm"))
+    "the demonstrated throw's ball now clears the arm and +0.1 of elbow amplitude lengthens it by "
+    "0.31 m (inside the bounds), but +0.1 of the shoulder-yaw mode turns the landing by -0.005 rad "
+    "(-0.1: -0.08 rad): with the torso leaning forward, joint 1's mode is not the linear turn this "
+    "test asks"))
 def test_arm_modes_turn_and_lengthen_the_real_throw():
     # On the pybullet task: +0.1 rad of shoulder yaw turns the landing direction by
     # +0.20 rad (measured; -0.1 rad turns it by -0.08: the throw is not linear in the

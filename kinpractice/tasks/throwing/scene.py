@@ -116,7 +116,8 @@ class ThrowRecord:
     kinematics of the measured joints) from the planned one; and
     ``peak_torque_fraction``, the largest |applied motor torque| / URDF effort
     (1.0: a motor saturated); ``ball_touched_arm``, whether the ball touched the
-    arm's links other than the hand and spoon (e.g. fell on the upper arm).
+    arm's links other than the hand and spoon, or the torso link the arm hangs on (e.g. fell on
+    the shoulder).
     """
 
     landed: bool
@@ -216,20 +217,20 @@ def _clear_of_spoon(p, v, i_next: int, spoon_points: np.ndarray, ball_radius_m: 
 
 
 def _arm_tracking(rec: ThrowRecord, states, arm_q, positions_m, effort_limits, n_settle: int,
-                  base_position_m) -> None:
+                  base_position_m, base_quat_wxyz=(1.0, 0.0, 0.0, 0.0)) -> None:
     """Fill the arm's tracking measurements of ``rec`` from the joint states read after every step.
 
     Step k of the settling should be at the start sample, step k of the motion at
     sample k + 1 (the motor target of that step).
     """
-    from kinpractice.tasks.throwing.arm_path import default_spoon_chain, fk_batch, spoon_chain
+    from kinpractice.tasks.throwing.arm_path import chain_at, fk_batch
 
     q = np.array([[st[0] for st in row[:7]] for row in states], dtype=float)
     tau = np.array([[st[3] for st in row[:7]] for row in states], dtype=float)
     m = q.shape[0]
     q_des = np.concatenate([np.broadcast_to(arm_q[0], (n_settle, 7)), arm_q[1:]])[:m]
     p_des = np.concatenate([np.broadcast_to(positions_m[0], (n_settle, 3)), positions_m[1:]])[:m]
-    chain = spoon_chain(base_position_m) if tuple(base_position_m) != (0.0, 0.0, 1.0) else default_spoon_chain()
+    chain = chain_at(base_position_m, base_quat_wxyz)
     p = fk_batch(chain, q)[0]
     rec.joint_positions_rad = q
     rec.arm_steps = m
@@ -248,6 +249,35 @@ def _check_tool_path(positions_m: np.ndarray, quats_wxyz: np.ndarray) -> str | N
     return None
 
 
+def _watched(on_step, pacer):
+    """``on_step`` for a throw in the GUI: the caller's, then pacing to the wall clock if asked."""
+    if pacer is None:
+        return on_step if on_step is not None else (lambda c, i, t: None)
+
+    def paced(c, i, t):
+        if on_step is not None:
+            on_step(c, i, t)
+        pacer(t)
+
+    return paced
+
+
+def _look_at_throw(c, spoon_start_m, basket) -> None:
+    """Point the GUI's camera across the throw (as the rendered pictures look), arm and basket in view."""
+    start = np.asarray(spoon_start_m, dtype=float)
+    end = np.array([*basket.centre_xy_m, 0.0]) if basket is not None else start + np.array([1.0, 0.0, -start[2]])
+    along = end[:2] - start[:2]
+    span = float(np.hypot(*along))
+    along = along / span if span > 1e-6 else np.array([1.0, 0.0])
+    across = np.array([-along[1], along[0]])
+    if across.sum() < 0:
+        across = -across
+    # pybullet's camera at yaw Y looks along the horizontal direction at angle Y + 90 degrees.
+    yaw = float(np.degrees(np.arctan2(-across[1], -across[0]))) - 90.0
+    c.resetDebugVisualizerCamera(cameraDistance=1.0 + 1.2 * span, cameraYaw=yaw, cameraPitch=-15.0,
+                                 cameraTargetPosition=(0.5 * (start + end) + np.array([0.0, 0.0, 0.2])).tolist())
+
+
 def simulate_throw(
     scene: SceneSpec,
     positions_m,
@@ -258,8 +288,9 @@ def simulate_throw(
     setup: Callable[[object], None] | None = None,
     with_surface_bodies: bool = False,
     joint_path=None,
-    arm_base_position_m=(0.0, 0.0, 1.0),
+    arm_base_position_m=None,
     full_physics: bool = False,
+    arm_base_quat_wxyz=None,
 ) -> ThrowRecord:
     """Drive the spoon along a tool path (one sample per step) and measure the ball.
 
@@ -289,8 +320,12 @@ def simulate_throw(
         step); ``positions_m, quats_wxyz`` are then the spoon path it plans
         (forward kinematics of ``q``), which places the ball and bounds where the
         spoon can be. None: the spoon alone on its holder follows the tool path.
-    arm_base_position_m : (3,)
-        World position of the arm's torso_2_link, metres.
+    arm_base_position_m : (3,), optional
+        World position of the arm's torso_2_link, metres (default: the task's,
+        :data:`~kinpractice.tasks.throwing.arm_path.ARM_BASE_POSITION_M`).
+    arm_base_quat_wxyz : (4,), optional
+        Its orientation in the world, unit quaternion w, x, y, z (default: the task's,
+        :data:`~kinpractice.tasks.throwing.arm_path.ARM_BASE_QUAT_WXYZ`).
     full_physics : bool
         Step everything in pybullet until the landing (no free flight in numpy,
         the arm and spoon stay in the world); the tests compare it with the
@@ -304,7 +339,13 @@ def simulate_throw(
         state became NaN, or the ball did not land within ``max_flight_s``
         after the motion.
     """
+    from kinpractice.tasks.throwing import arm_path as _arm_path
     from kinpractice.tasks.throwing._session import fresh_client, pybullet_module
+
+    if arm_base_position_m is None:
+        arm_base_position_m = _arm_path.ARM_BASE_POSITION_M
+    if arm_base_quat_wxyz is None:
+        arm_base_quat_wxyz = _arm_path.ARM_BASE_QUAT_WXYZ
 
     positions_m = np.asarray(positions_m, dtype=float)
     quats_wxyz = np.asarray(quats_wxyz, dtype=float)
@@ -329,6 +370,14 @@ def simulate_throw(
         if np.max(np.abs(holder_q[:, 4])) > 1.3:
             return ThrowRecord(landed=False, failure="tool path tilts the spoon sideways by more than 1.3 rad "
                                                      "from its start orientation (holder singularity)")
+    from kinpractice.sim.world import WallClockPacer, default_gui, default_realtime
+
+    # In the GUI (``--gui``) the throw is watched: visual shapes, the floor and the basket,
+    # and the ball's whole flight stepped in pybullet.
+    gui = default_gui()
+    if gui:
+        with_surface_bodies = True
+        on_step = _watched(on_step, WallClockPacer() if default_realtime() else None)
     # Visual shapes only for pictures (a caller with setup/on_step may render); physics never uses them.
     visuals = with_surface_bodies or setup is not None or on_step is not None
     # A throw without pictures keeps its bodies for the next throw of the same scene
@@ -339,10 +388,11 @@ def simulate_throw(
     if visuals:
         reuse_key = None
     elif by_arm:
-        reuse_key = (scene, "arm", tuple(float(v) for v in arm_base_position_m))
+        reuse_key = (scene, "arm", tuple(float(v) for v in arm_base_position_m),
+                     tuple(float(v) for v in arm_base_quat_wxyz))
     else:
         reuse_key = (scene, quats_wxyz[0].tobytes())
-    c = fresh_client(dt, scene.solver_iterations, for_pictures=visuals, reuse_key=reuse_key)
+    c = fresh_client(dt, scene.solver_iterations, for_pictures=visuals, reuse_key=reuse_key, gui=gui)
     # Ball at rest on the cup plate centre, nudged by the placement noise.
     s = scene.spoon
     r = scene.ball_radius_m
@@ -366,7 +416,8 @@ def simulate_throw(
         if by_arm:
             from kinpractice.tasks.throwing.arm_body import ArmWithSpoon
 
-            spoon = ArmWithSpoon.load(c, scene.spoon, dt, arm_base_position_m, arm_q[0], with_visuals=visuals)
+            spoon = ArmWithSpoon.load(c, scene.spoon, dt, arm_base_position_m, arm_q[0], with_visuals=visuals,
+                                      base_quat_wxyz=arm_base_quat_wxyz)
         else:
             spoon = Spoon(c, scene.spoon, quats_wxyz[0], positions_m[0], quats_wxyz[0], dt, with_visuals=visuals,
                           start_holder_q=holder_q[0])
@@ -390,6 +441,8 @@ def simulate_throw(
             c.setCollisionFilterGroupMask(ball, -1, BALL_GROUP, BALL_MASK)
     # Kept only if the throw ends in a finite state (set below); else the next one empties the world.
     c.kept = c.kept_key = None
+    if gui:
+        _look_at_throw(c, positions_m[0], basket)
     if setup is not None:
         setup(c)
     # The loop calls pybullet's functions directly with the client id and keeps the
@@ -559,10 +612,9 @@ def simulate_throw(
                 spoon_points = positions_m[:, None, :] + np.einsum("tij,kj->tki", matrices_from_wxyz(quats_wxyz),
                                                                    points_s)
                 if by_arm:
-                    from kinpractice.tasks.throwing.arm_path import default_spoon_chain, spoon_chain
+                    from kinpractice.tasks.throwing.arm_path import chain_at
 
-                    chain = spoon_chain(arm_base_position_m) if tuple(arm_base_position_m) != (0.0, 0.0, 1.0) \
-                        else default_spoon_chain()
+                    chain = chain_at(arm_base_position_m, arm_base_quat_wxyz)
                     frames = chain.joint_frames(arm_q[-1])
                     # Shoulder, elbow, wrist and flange in the final (held) pose: the link axes.
                     joints_p = np.stack([chain.base_in_world[:3, 3], frames[1, :3, 3], frames[3, :3, 3],
@@ -570,7 +622,7 @@ def simulate_throw(
                     arm_segments = np.stack([joints_p[:-1], joints_p[1:]], axis=1)
             if _clear_of_spoon(p, ball_v[-1], i + 1, spoon_points, r, g, dt,
                                arm_segments=arm_segments if by_arm else None):
-                if visuals:  # pybullet steps the rest of the flight: without the spoon, cheaper
+                if visuals and not gui:  # pybullet steps the rest of the flight: without the spoon, cheaper
                     c.removeBody(sid)
                 i += 1
                 break
@@ -625,7 +677,8 @@ def simulate_throw(
         rec.tracking_error_m = tracking
     rec.ball_touched_arm = arm_touched
     if by_arm and arm_states:
-        _arm_tracking(rec, arm_states, arm_q, positions_m, spoon.effort_limits, n_settle, arm_base_position_m)
+        _arm_tracking(rec, arm_states, arm_q, positions_m, spoon.effort_limits, n_settle, arm_base_position_m,
+                      arm_base_quat_wxyz)
     if failure is None and not np.all(np.isfinite(rec.ball_velocities_m_s)):
         failure = rec.failure = "ball state became NaN"
     if failure is None and 0 <= last_contact < n - 1:

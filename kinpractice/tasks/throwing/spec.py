@@ -18,8 +18,8 @@ query is the basket position (distance metres, angle radians):
   of the basket (Nelder-Mead on ``(delta, a)``). The last DMP is the demonstration, stored with its throw's
   reward;
 - the task the structured search executes is :class:`JointSpaceThrowing`:
-  the joint DMP's rollout, by the spoon chain's forward kinematics, becomes
-  the spoon path :meth:`ThrowingTask.execute_path` throws along;
+  the joint DMP's rollout is the joint path the arm follows
+  (:meth:`ThrowingTask.execute_joints`);
 - test queries: a 3 x 3 grid strictly inside the demonstrated box;
 - metrics: the landing error (metres, from the ball's landing point) and
   whether the ball ended in the basket;
@@ -40,12 +40,17 @@ __all__ = ["ThrowingSpec", "JointSpaceThrowing", "AIM_TOLERANCE_M", "DEMONSTRATI
 #: basket's inner radius; throws 0.01 rad apart scatter by about 1 cm).
 AIM_TOLERANCE_M = 0.05
 #: Basket positions of the demonstrations: corners of this box, (distance m, angle rad) low and high.
-#: Around where the unaimed flick lands (about 0.61 m, -0.06 rad, seed 0), where turning the shoulder
-#: turns the landing about one to one and a little more elbow swing throws farther (0.1 more: 0.96 m).
-DEMONSTRATION_BOX = ((0.5, -0.05), (0.75, 0.25))
+#: Around where the unaimed flick lands (about 1.12 m, 0.25 rad, seed 0), where turning the shoulder
+#: turns the landing by about half its angle (the torso leans forward, so the turn also shortens the
+#: throw a little) and more elbow swing throws farther (0.04 more: 1.25 m).
+DEMONSTRATION_BOX = ((1.0, 0.15), (1.25, 0.5))
 #: The teacher's first guess: landing angle per radian of shoulder turn, landing distance (metres) per
 #: unit of added elbow swing, both measured on the unaimed flick (seed 0).
-AIM_GAIN = (1.0, 3.5)
+AIM_GAIN = (0.5, 3.4)
+#: Offsets of the aiming's coarse grid from its first guess: shoulder turns (rad) and added elbow swings.
+AIM_GRID = (np.array([0.0, -0.08, 0.08, -0.16, 0.16]), np.array([0.0, -0.02, 0.02, 0.04, -0.04]))
+#: Still hold appended to the recorded joint path before the DMP fit, seconds (see ``demonstrate``).
+FIT_HOLD_S = 0.1
 #: Basis functions per joint of the demonstrations' DMPs.
 N_BASIS = 25
 #: A joint DMP is rolled out for this many tau: until its phase has decayed to exp(-3) and the arm
@@ -111,9 +116,10 @@ class JointSpaceThrowing:
         if not np.all(np.isfinite(tr.y)):
             return Outcome(0.0, {"target_x": float(target[0]), "target_y": float(target[1])}, {},
                            "DMP rollout produced NaN or inf")
-        pos, quat = self.spoon_path(tr.y)
-        return self.throwing.execute_path(np.asarray(tr.t), pos, quat, target, seed=seed, reward=reward,
-                                          q_start=tr.y[0])
+        # A joint DMP's rollout is the joint path itself: the arm follows it (no IK round trip,
+        # which near the joint limits can pick other joint angles than the DMP's).
+        return self.throwing.execute_joints(np.asarray(tr.t), np.asarray(tr.y), np.asarray(tr.yd), target,
+                                            seed=seed, reward=reward)
 
 
 def _aimed_path(q: np.ndarray, delta_rad: float, amplitude: float) -> np.ndarray:
@@ -140,7 +146,7 @@ class ThrowingSpec(TaskSpec):
     paper = {"source": "the autoencoder paper (throwing), which the structured-exploration paper's approach "
                        "is applied to here"}
     #: Throws of the teacher's aiming at most.
-    aim_throws = 60
+    aim_throws = 80
 
     def make_task(self) -> JointSpaceThrowing:
         return JointSpaceThrowing()
@@ -207,10 +213,19 @@ class ThrowingSpec(TaskSpec):
         # First guess from the flick's landing and the gains of AIM_GAIN.
         x0 = np.array([(float(query[1]) - float(np.arctan2(land[1], land[0]))) / AIM_GAIN[0],
                        (float(query[0]) - float(np.hypot(*land))) / AIM_GAIN[1]])
-        simplex = np.array([x0, x0 + [0.05, 0.0], x0 + [0.0, 0.05]])
         if best["miss"] > AIM_TOLERANCE_M / 2:
-            minimize(miss, x0, method="Nelder-Mead",
-                     options={"initial_simplex": simplex, "maxfev": self.aim_throws - 1, "xatol": 0.002,
+            # A coarse grid around the first guess first: the landing map has cliffs (a flick
+            # with too little swing drops the ball on the shoulder, one with too much cannot be
+            # tracked), on which a simplex started at the guess alone gets stuck.
+            for a in x0[1] + AIM_GRID[1]:
+                for d in x0[0] + AIM_GRID[0]:
+                    if best["miss"] > AIM_TOLERANCE_M / 2:
+                        miss(np.array([d, a]))
+        if best["miss"] > AIM_TOLERANCE_M / 2:
+            start = best["x"]
+            simplex = np.array([start, start + [0.03, 0.0], start + [0.0, 0.015]])
+            minimize(miss, start, method="Nelder-Mead",
+                     options={"initial_simplex": simplex, "maxfev": self.aim_throws - count["n"], "xatol": 0.002,
                               "fatol": AIM_TOLERANCE_M / 10})
         if best["miss"] > AIM_TOLERANCE_M:
             raise ValueError(f"the teacher cannot aim at {np.round(query, 3).tolist()} (distance m, angle rad): "
@@ -229,6 +244,14 @@ class ThrowingSpec(TaskSpec):
         keep = np.asarray(rec.t) >= LEAD_IN_S - 1e-9
         t = np.asarray(rec.t)[keep] - LEAD_IN_S
         q = np.asarray(rec.y)[keep]
+        # The guided arm still creeps at the end of the recording (the wrist by ~0.01 rad per
+        # 0.1 s); a DMP fitted to that keeps pushing after tau, where its last basis function
+        # acts alone (the wrist's motion is small, so its weights are large): rolled out to
+        # ROLLOUT_TAUS it swung joint 5 at 2.8 rad/s. A still hold appended to the recording
+        # makes its DMP end at rest (0.24 rad/s at most).
+        n_hold = int(round(FIT_HOLD_S / task.throwing.scene.timestep_s))
+        t = np.concatenate([t, t[-1] + task.throwing.scene.timestep_s * np.arange(1, n_hold + 1)])
+        q = np.vstack([q, np.repeat(q[-1:], n_hold, axis=0)])
         dmp, outcome, info = self.aim(task, t, q, query, seed=seed)
         extra = {"teacher": info}
         if outcome.failure:

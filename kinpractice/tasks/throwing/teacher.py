@@ -65,12 +65,20 @@ class ThrowDemonstration:
 #: Joint angles (rad) at the start of the demonstrated throw: upper arm hanging and
 #: rolled so the elbow bends backwards-up; forearm and spoon pointing back, cup level.
 DEMO_Q_START = np.array([-0.5, 0.1, -2.35, -1.4, 0.0, 0.0, 0.0])
-#: ... and at its end: the elbow flexed, forearm and spoon pointing up and back.
-DEMO_Q_END = np.array([-0.5, 0.1, -2.35, -2.25, 0.0, 0.0, 0.0])
+#: ... and at its end: the elbow flexed almost to its limit (-2.356 rad), forearm and spoon
+#: pointing up and back. The swing sets whether the ball clears the robot's own shoulder: the
+#: ball flies forward over it, and with the earlier end at -2.25 rad it is released going
+#: almost straight up and drops on the shoulder; at -2.3 rad it is released
+#: at about 2.8 m/s and flies clear of the arm.
+DEMO_Q_END = np.array([-0.5, 0.1, -2.35, -2.3, 0.0, 0.0, 0.0])
 #: Duration of the demonstrated flick, seconds, and the still hold after it. The arm's
-#: elbow motor (17.9 N m) saturates in the flick: at 0.45 s the arm lags its path by
-#: 0.11 rad, at 0.50 s by 0.048 rad, at 0.525 s (126 steps) by 0.025 rad.
-DEMO_FLICK_S = 0.525
+#: elbow motor (17.9 N m) saturates in the flick, so its speed is bounded on both sides:
+#: a slower flick drops the ball on the shoulder, a faster one lags its path by more.
+#: With the torso leaning forward (``arm_path.ARM_BASE_PITCH_RAD``), 130 steps (0.542 s)
+#: lag by 0.018-0.032 rad and the ball clears the shoulder with the teacher's hand
+#: variations of seeds 0-4. Flick and hold are whole steps, so the recording lasts
+#: exactly the DMP's tau.
+DEMO_FLICK_S = 130 / 240
 DEMO_HOLD_S = 0.25
 
 
@@ -90,13 +98,13 @@ def demonstrate_throw(task, seed: int = 0) -> ThrowDemonstration:
     """Guide the arm through the flick, record it, fit the CDMP (``seed`` drives the hand's variation)."""
     from kinpractice.primitives import CartesianDMP
     from kinpractice.sim import Arm, PhysicsSettings, World
-    from kinpractice.tasks.throwing.arm_path import ARM_BASE_POSITION_M, SPOON_IN_FLANGE
+    from kinpractice.tasks.throwing.arm_path import ARM_BASE_POSITION_M, ARM_BASE_QUAT_WXYZ, SPOON_IN_FLANGE
     from kinpractice.teach import Recorder, Teacher, guide
 
     dt = task.scene.timestep_s
     settings = PhysicsSettings(timestep_s=dt, solver_iterations=task.scene.solver_iterations)
     with World(settings=settings) as world:
-        arm = Arm(world, base_position_m=ARM_BASE_POSITION_M, q_init=DEMO_Q_START)
+        arm = Arm(world, base_position_m=ARM_BASE_POSITION_M, base_quat_wxyz=ARM_BASE_QUAT_WXYZ, q_init=DEMO_Q_START)
         chain = arm.chain
 
         def hand_path(t):
