@@ -413,14 +413,17 @@ class Arm:
         stopped = False
         done = n
         targets_q, targets_qd = qs_des.tolist(), qds_des.tolist()
+        # Bound once: the client's attribute access builds a new partial each time (~2 us, 3 per step).
+        set_motors, get_states, step = c.setJointMotorControlArray, c.getJointStates, self.world.step
+        position_control = c.POSITION_CONTROL
         for k in range(n):
-            c.setJointMotorControlArray(
-                body, joints, c.POSITION_CONTROL,
+            set_motors(
+                body, joints, position_control,
                 targetPositions=targets_q[k], targetVelocities=targets_qd[k],
                 forces=forces, positionGains=kp, velocityGains=kd,
             )
-            self.world.step()
-            states = c.getJointStates(body, joints)
+            step()
+            states = get_states(body, joints)
             qs[k] = [s[0] for s in states]
             qds[k] = [s[1] for s in states]
             if (on_step is not None and on_step((k + 1) * dt)) or (

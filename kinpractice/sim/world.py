@@ -277,6 +277,7 @@ class World:
         self._post_step: list[Callable[[], None]] = []
         self.step_count = 0
         self._closed = False
+        self._step_simulation = None
         self._apply_settings()
         self.ground_id = self._add_ground() if ground else None
 
@@ -329,10 +330,14 @@ class World:
         if not self._rendering:
             self.client.configureDebugVisualizer(self.client.COV_ENABLE_RENDERING, 1)
             self._rendering = True
+        # pybullet_utils' client builds a new partial on every attribute access (~2 us): bind once.
+        step_simulation = self._step_simulation
+        if step_simulation is None:
+            step_simulation = self._step_simulation = self.client.stepSimulation
         for _ in range(int(n)):
             for fn in tuple(self._pre_step):
                 fn()
-            self.client.stepSimulation()
+            step_simulation()
             self.step_count += 1
             for fn in tuple(self._post_step):
                 fn()

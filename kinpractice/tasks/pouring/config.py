@@ -37,6 +37,9 @@ class PouringConfig:
     lip_above_rim_m: float = 0.05
     lip_behind_centre_m: float = 0.02
     unit_volume_l: float = 0.002
+    #: C_d of the bottle's orifice law (:mod:`~kinpractice.tasks.pouring.liquid`); the flow-law
+    #: reference (``scenarios/flow_law_reference.py``) measures how well it fits.
+    discharge_coefficient: float = 0.4
     timestep_s: float = 1.0 / 240.0
     solver_iterations: int = 50
     hand_stiffness_n_m: float = 1500.0

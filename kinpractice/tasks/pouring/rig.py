@@ -141,6 +141,7 @@ class PouringScene:
                 glass_body=self.glass_body, glass_shape=self.glass_shape, scale=self.scale,
                 ground_bodies=(floor, table, self.scale.base, self.scale.pan), unit_volume_l=config.unit_volume_l,
                 seed=seed, time_step_s=config.timestep_s, particle_visuals=renderable,
+                discharge_coefficient=config.discharge_coefficient,
             )
             self.world.add_pre_step(self.physics.pre_step)
             self.world.add_post_step(self.physics.post_step)

@@ -223,6 +223,10 @@ class PouringPhysics:
         particle becomes dynamic again.
     particle_visuals : bool
         Draw the particles (False: invisible to cameras, cheaper to create).
+    discharge_coefficient : float
+        C_d of the reduced model's orifice law (mode "reduced" only).
+    fill_jitter_m, fill_settle_s : float
+        How the all-particle bottle is filled (mode "particles"; see :meth:`_fill_bottle`).
     classify_every : int
         Classify the particles every this many steps (4: 60 Hz at 240 Hz
         stepping). The classes always partition the units, so the
@@ -253,6 +257,9 @@ class PouringPhysics:
         settle_speed_m_s: float = 0.05,
         settle_time_s: float = 0.08,
         particle_visuals: bool = True,
+        discharge_coefficient: float = 0.4,
+        fill_jitter_m: float = 0.0,
+        fill_settle_s: float = 0.3,
     ):
         if mode not in ("reduced", "particles"):
             raise ValueError(f"mode must be 'reduced' or 'particles', got {mode!r}")
@@ -265,7 +272,11 @@ class PouringPhysics:
         self.time_s = 0.0
         self.n_steps = 0
         self.unit_volume_l = unit_volume_l
-        self.liquid = ReducedLiquid(bottle_shape, volume_l, unit_volume_l) if mode == "reduced" else None
+        if fill_jitter_m < 0 or fill_settle_s <= 0:
+            raise ValueError(f"need fill_jitter_m >= 0 and fill_settle_s > 0, got {fill_jitter_m}, {fill_settle_s}")
+        self.fill_jitter_m, self.fill_settle_s = float(fill_jitter_m), float(fill_settle_s)
+        self.liquid = (ReducedLiquid(bottle_shape, volume_l, unit_volume_l, discharge_coefficient)
+                       if mode == "reduced" else None)
         initial = self.liquid.initial_units if self.liquid else int(round(volume_l / unit_volume_l))
         self.initial_units = initial
         capacity = initial if pool_capacity is None else int(pool_capacity)
@@ -329,27 +340,55 @@ class PouringPhysics:
         liquid_kg = self.liquid.units * self.unit_volume_l * M3_PER_L * WATER_DENSITY_KG_M3
         set_bottle_mass(self.client, self.bottle_body, self.bottle_shape, self.bottle_shape.empty_mass_kg + liquid_kg)
 
-    def _fill_bottle(self) -> None:
-        """Stack the particles on a square grid inside the bottle, bottom up (the body section first)."""
+    def _grid_points(self, z_from: float, n: int) -> list:
+        """Up to ``n`` points of a square grid inside the bottle from height ``z_from`` up (bottle frame), metres."""
         r_c = self.pool.radius_m
         spacing = 2.02 * r_c
-        origin, rot = self.bottle_frame()
         points = []
         for z0, z1, r in self.bottle_shape.sections:
             reach = r - r_c - 0.0005
             grid = np.arange(-reach, reach + 1e-9, spacing)
             layer = [(x, y) for x in grid for y in grid if x * x + y * y <= reach * reach] or [(0.0, 0.0)]
             z = z0 + r_c + 0.0005
-            while z <= z1 - r_c and len(points) < self.initial_units:
+            while z < z_from:
+                z += spacing
+            while z <= z1 - r_c and len(points) < n:
                 points += [(x, y, z) for x, y in layer]
                 z += spacing
-        if len(points) < self.initial_units:
-            raise ValueError(
-                f"{self.initial_units} particles of radius {r_c * 1000:.1f} mm do not fit the bottle on a grid; "
-                f"use a larger bottle or less liquid"
-            )
-        for q in points[: self.initial_units]:
-            self.pool.release(origin + rot @ np.asarray(q), [0, 0, 0], 0.0, state=pt.BOTTLE, fresh=False)
+        return points[:n]
+
+    def _fill_bottle(self) -> None:
+        """Stack the particles on a square grid inside the bottle, bottom up (the body section first).
+
+        A square grid packs spheres at 0.52, looser than the settled heap (0.6): when the liquid
+        does not fit the grid at once (a nearly full bottle), the placed particles are let fall
+        for ``fill_settle_s`` (the bottle held where it is), and the next grid starts above the
+        heap; ``fill_jitter_m`` moves every grid point sideways by up to that much (seeded), so
+        that the reference's seed changes its initial heap.
+        """
+        r_c = self.pool.radius_m
+        origin, rot = self.bottle_frame()
+        placed, z_from, rounds = 0, 0.0, 0
+        while placed < self.initial_units:
+            points = self._grid_points(z_from, self.initial_units - placed)
+            if not points or rounds > 12:
+                raise ValueError(
+                    f"{self.initial_units} particles of radius {r_c * 1000:.1f} mm do not fit the bottle "
+                    f"({placed} placed); use a larger bottle or less liquid"
+                )
+            jitter = self.fill_jitter_m
+            for q in points:
+                q = np.asarray(q, dtype=float)
+                if jitter > 0:
+                    q[:2] += self.rng.uniform(-jitter, jitter, 2)
+                self.pool.release(origin + rot @ q, [0, 0, 0], 0.0, state=pt.BOTTLE, fresh=False)
+            placed += len(points)
+            rounds += 1
+            if placed < self.initial_units:
+                for _ in range(int(round(self.fill_settle_s / self.time_step_s))):
+                    p.stepSimulation(physicsClientId=self.client)
+                local = (self.pool.positions(np.arange(self.pool.n_released)) - origin) @ rot
+                z_from = float(local[:, 2].max()) + 2.02 * r_c
 
     # ------------------------------------------------------------------ stepping
     def pre_step(self) -> None:
