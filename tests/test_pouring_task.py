@@ -84,6 +84,50 @@ def test_demonstration_replays_with_high_reward(task, demo):
     assert tilt[-1] < 2.0
 
 
+def test_teacher_demonstrations_vary_with_the_seed(task, demo):
+    """Another seed is another trial: the glass stands elsewhere (3 mm std per axis), the bottle
+    holds a few ml more or less and the grasp differs, and the teacher's hand trembles
+    differently; the teacher aims at where the glass really is, so the movement differs."""
+    from kinpractice.tasks.pouring.sensors import TrialVariation
+
+    recording = demo[0]
+    other = task.demonstrate(QUERY, seed=1)
+    v0, v1 = TrialVariation.draw(task.sensor_model, 0), TrialVariation.draw(task.sensor_model, 1)
+    assert v0.glass_offset_m != v1.glass_offset_m
+    # At the end of the approach (2.5 s, 100 Hz) the hand is at the pour point over the glass:
+    # millimetres of glass offset at ~0.5 m reach move the joints by milliradians.
+    k = int(round(task.config.script.approach_s * 100))
+    assert np.max(np.abs(other.y[k] - recording.y[k])) > 1e-3
+    assert other.info["t_stop_s"] != recording.info["t_stop_s"] or len(other.t) != len(recording.t)
+
+
+def test_sensor_errors_over_rollouts_have_the_stated_spread(task, demo):
+    """Eight rollouts of one movement under eight seeds: each reading against the simulator's
+    bookkeeping of the same rollout. Stated noise (kinpractice.tasks.pouring.sensors): scale
+    std sqrt(2 * 0.5^2 + 1/12) = 0.76 g (tare and reading noise, 1 g steps); the F/T
+    difference std sqrt(2 (0.06^2 + (1/16)^2 / 12) / 60 + 0.005^2 T) N / g, T the seconds
+    between the readings (~10 s: 2.0 g). Bounds: the mean within the known biases (display lag
+    0.1 g; F/T physics 0.3 g measured with ideal sensors) plus 3 std / sqrt(8); the sample std
+    of 8 within 0.4x-1.7x the stated one (chi-square, 7 dof: each tail < 1 %)."""
+    import math
+
+    _, dmp, _ = demo
+    scale_err, ft_err, between = [], [], []
+    for seed in range(8):
+        m = task.execute(dmp, QUERY, seed=seed).measurements
+        scale_err.append((m["glass_l"] - m["glass_l_true"] - m["spill_on_pan_l_true"]) * 1e3)
+        ft_err.append((m["poured_l"] - m["poured_l_true"]) * 1e3)
+    scale_err, ft_err = np.array(scale_err), np.array(ft_err)
+    sigma_scale = math.sqrt(2 * 0.5**2 + 1 / 12)
+    # Between the static readings: settle, the movement, the liquid's settling (~dmp.tau + 1 s).
+    t_between = dmp.tau + 1.0
+    sigma_ft = math.sqrt(2 * (0.06**2 + (1 / 16) ** 2 / 12) / 60 + 0.005**2 * t_between) / 9.81 * 1e3
+    assert abs(scale_err.mean()) < 0.1 + 3 * sigma_scale / math.sqrt(8)
+    assert 0.4 * sigma_scale < scale_err.std(ddof=1) < 1.7 * sigma_scale
+    assert abs(ft_err.mean()) < 0.3 + 3 * sigma_ft / math.sqrt(8)
+    assert 0.4 * sigma_ft < ft_err.std(ddof=1) < 1.7 * sigma_ft
+
+
 def test_execute_is_deterministic(task, demo):
     _, dmp, first = demo
     second = task.execute(dmp, QUERY, seed=0)
