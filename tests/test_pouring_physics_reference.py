@@ -84,3 +84,31 @@ def test_reference_and_reduced_model_agree_in_tilt(curves, fraction):
     red = tilt_at_fraction(*curves["reduced"], fraction)
     # Tolerance: see the module docstring (granular heap lags water by up to ~10 deg).
     assert -2.0 <= ref - red <= 12.0, (fraction, ref, red)
+
+
+def test_task_bottle_takes_a_full_litre_of_particles():
+    """The task's bottle (body, shoulder, neck) as the hollow all-particle body holds 1.0 l of 2 ml
+    spheres: a square grid holds only ~0.85 l of them at once, so the fill lets each grid fall
+    and stacks the next one above the heap (PouringPhysics._fill_bottle); none may end outside."""
+    client = p.connect(p.DIRECT)
+    try:
+        scene = build_stand_scene(client, 1.0, (0.6, 0.0), mode="particles", unit_volume_l=0.002, settle_s=0.25,
+                                  particle_visuals=False)
+        truth = scene.physics.ground_truth()
+        assert truth.initial == 500 and truth.bottle == 500
+        ph = scene.physics
+        origin, rot = ph.bottle_frame()
+        local = (ph.pool.positions(np.arange(ph.pool.n_released)) - origin) @ rot
+        # Every centre inside the inside cylinders less the sphere's radius; the walls are 12 boxes,
+        # whose polygon's corners lie r (1 / cos 15 deg - 1) outside the circle, plus 0.5 mm.
+        shape = BottleShape()
+        radial = np.hypot(local[:, 0], local[:, 1])
+
+        def within(r):
+            return radial <= r / np.cos(np.pi / 12) - ph.pool.radius_m + 5e-4
+
+        in_body = (local[:, 2] <= shape.sections[0][1]) & within(shape.sections[0][2])
+        in_neck = (local[:, 2] > shape.sections[0][1]) & within(shape.mouth_radius_m)
+        assert np.all(in_body | in_neck) and local[:, 2].max() < shape.mouth_z_m
+    finally:
+        p.disconnect(client)
