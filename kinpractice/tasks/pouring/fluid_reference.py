@@ -158,24 +158,34 @@ class BottleFluid:
 
     # ------------------------------------------------------------------ geometry
     def _lattice(self, volume_l: float) -> np.ndarray:
-        """Cubic lattice points filling the upright bottle bottom-up, d0 / 2 from every wall, to ``volume_l``."""
+        """``round(volume / d0^3)`` points of a cubic lattice filling the upright bottle bottom-up.
+
+        The lattice keeps half a spacing from every wall; a nearly full bottle does not hold
+        that many points at spacing d0, so the spacing shrinks (1 % at a time) until it does:
+        the liquid starts slightly compressed and expands to its rest density while it settles.
+        """
         d0 = self.settings.spacing_m
+        n = int(round(volume_l * M3_PER_L / d0**3))
+        d = d0
+        for _ in range(30):
+            pts = self._lattice_points(d)
+            if len(pts) >= n:
+                return pts[np.lexsort((pts[:, 1], pts[:, 0], pts[:, 2]))][:n].copy()
+            d *= 0.99
+        raise ValueError(f"{volume_l} l needs {n} particles of {d0} m, the bottle does not hold them")
+
+    def _lattice_points(self, d: float) -> np.ndarray:
         pts = []
-        for i, (z0, z1, r) in enumerate(self.shape.sections):
-            reach = r - 0.5 * d0
-            g = np.arange(-reach, reach + 1e-12, d0)
+        for z0, z1, r in self.shape.sections:
+            reach = r - 0.5 * d
+            g = np.arange(-reach, reach + 1e-12, d)
             g = g - 0.5 * (g[0] + g[-1])
-            xy = np.array([(a, b) for a in g for b in g if a * a + b * b <= reach * reach])
-            z = z0 + 0.5 * d0
+            xy = [(a, b) for a in g for b in g if a * a + b * b <= reach * reach]
+            z = z0 + 0.5 * d
             while z < z1:
                 pts.extend((a, b, z) for a, b in xy)
-                z += d0
-        pts = np.asarray(pts)
-        # What each particle stands for is volume / N; N follows from the lattice's own density.
-        n = int(round(volume_l * M3_PER_L / d0**3))
-        if n > len(pts):
-            raise ValueError(f"{volume_l} l needs {n} lattice points of {d0} m, the bottle holds {len(pts)}")
-        return pts[np.lexsort((pts[:, 1], pts[:, 0], pts[:, 2]))][:n].copy()
+                z += d
+        return np.asarray(pts)
 
     def _sections_with_bounds(self):
         """Per section (z_lo, z_hi, r): the convex cylinder the particle centres may occupy."""
