@@ -1,0 +1,128 @@
+"""The bottle's flow law against an all-particle liquid in the task's own bottle, under the teacher's pours.
+
+The stored reference (``tests/data/flow_law_reference.json``, written by
+``scenarios/flow_law_reference.py --store-test-reference``): for 0.3, 0.65 and 1.0 l the
+teacher's demonstrated pour in the task's scene (the bottle's tilt after every physics
+step) and the poured volume of a position-based liquid (:mod:`kinpractice.tasks.pouring.fluid_reference`)
+filling the task's bottle (body, shoulder, neck) driven along it. The reduced model, fed
+the same tilts at the task's C_d, must stay within its measured distance from it plus
+the reference's own spread (``TOLERANCES`` below, measured by the scenario).
+
+The position-based liquid itself is checked against hydrostatics at a coarse lattice: it
+levels out, holds what the bottle holds below its lip, conserves its particles.
+"""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from kinpractice.tasks.pouring import flow_reference as fr
+from kinpractice.tasks.pouring.config import PouringConfig
+from kinpractice.tasks.pouring.fluid_reference import BottleFluid, FluidSettings
+from kinpractice.tasks.pouring.liquid import BottleShape, capacity_below_lip_l
+from kinpractice.tasks.pouring.scene import tilt_rotation
+
+DATA = Path(__file__).parent / "data" / "flow_law_reference.json"
+
+
+@pytest.fixture(scope="module")
+def stored():
+    return json.loads(DATA.read_text())
+
+
+@pytest.fixture(scope="module")
+def comparisons(stored):
+    cd = PouringConfig().discharge_coefficient
+    out = {}
+    for key, case in stored["cases"].items():
+        mod = fr.model_pour(case["tilt_every_step_rad"], case["volume_l"], case["time_step_s"], cd,
+                            initial_tilt_rad=case["initial_tilt_rad"])
+        out[key] = fr.compare_pours(case["time_s"], case["poured_l"], mod[case["sample_step"]])
+    return out
+
+
+# How far the law (C_d 0.4) is from the fluid reference at each fill, measured by
+# scenarios/flow_law_reference.py (benchmarks/results/flow_law_reference.json,
+# "model_task_cd_vs_fluid": RMS 60.6 / 18.9 / 8.8 ml, onset -0.55 / -0.15 / -0.25 s, final
+# +80.9 / +16.4 / -23.3 ml at 0.3 / 0.65 / 1.0 l, on these 20 Hz samples), plus the
+# reference's own spread at 0.3 l ("fluid_spread": another seed 0.7 ml RMS, twice the
+# iterations 0.8 ml, 6 -> 5 -> 4 mm lattice 3.8 and 2.5 ml RMS, onset 0.08 s, final 5.4 and
+# 4.1 ml), rounded up to 5 ml RMS, 0.1 s and 10 ml. The law is far from the liquid at 0.3 l:
+# no single C_d fits the three fills (best 0.17 / 0.33 / 0.43), so these bounds say what
+# the law's error is and keep it from growing, they do not say it is small.
+TOLERANCES = {  # fill: (RMS l, |onset difference| s, |final difference| l)
+    "0.3": (0.066, 0.65, 0.091),
+    "0.65": (0.024, 0.25, 0.027),
+    "1": (0.014, 0.35, 0.034),
+}
+
+
+def test_stored_reference_is_the_task_bottle_under_the_teacher_pours(stored):
+    assert set(stored["cases"]) == {"0.3", "0.65", "1"}
+    for key, case in stored["cases"].items():
+        # The noisy task's trial adds a few ml to the nominal fill (3 ml std).
+        assert abs(case["volume_l"] - float(key)) < 0.015
+        tilt = np.degrees(case["tilt_every_step_rad"])
+        # The teacher tilts past the lip angle of its fill and back upright.
+        lip = next(d for d in np.arange(0.0, 180.0, 0.5) if capacity_below_lip_l(BottleShape(), np.radians(d))
+                   <= case["volume_l"])
+        assert tilt.max() > lip and tilt[-1] < 5.0
+        # The reference poured: the fluid left the bottle through the neck.
+        assert case["poured_l"][-1] > 0.05
+
+
+@pytest.mark.parametrize("key", ["0.3", "0.65", "1"])
+def test_reduced_model_pours_like_the_fluid_reference(comparisons, key):
+    c = comparisons[key]
+    rms, onset, final = TOLERANCES[key]
+    assert c["rms_l"] <= rms, c
+    assert abs(c["onset_difference_s"]) <= onset, c
+    assert abs(c["final_difference_l"]) <= final, c
+
+
+@pytest.mark.parametrize("factor", [0.5, 2.0])
+def test_the_comparison_tells_a_wrong_discharge_coefficient(stored, factor):
+    """Half or twice the task's C_d breaks the RMS bound at some fill: the check is not blind to C_d."""
+    cd = factor * PouringConfig().discharge_coefficient
+    over = []
+    for key, case in stored["cases"].items():
+        mod = fr.model_pour(case["tilt_every_step_rad"], case["volume_l"], case["time_step_s"], cd,
+                            initial_tilt_rad=case["initial_tilt_rad"])
+        c = fr.compare_pours(case["time_s"], case["poured_l"], mod[case["sample_step"]])
+        over.append(c["rms_l"] > TOLERANCES[key][0])
+    assert any(over)
+
+
+def _fluid(deg: float, steps: int = 120, d0: float = 0.008, volume_l: float = 0.3):
+    rot = tilt_rotation(np.radians(deg))
+    fluid = BottleFluid(BottleShape(), volume_l, np.zeros(3), rot, FluidSettings(spacing_m=d0))
+    for _ in range(steps):
+        fluid.step(np.zeros(3), rot, 1.0 / 240.0)
+    return fluid
+
+
+def test_fluid_reference_stands_near_the_water_level():
+    """Upright, 0.3 l: the surface (top particle centres + d0 / 2) near V / (pi r^2) = 54.1 mm.
+
+    Four Jacobi iterations leave a position-based liquid slightly compressed under its own
+    weight: measured 4.3 % low at d0 = 5 mm, 5.2 % at 6 mm, 4.6-5.9 % at 8 mm (0.5-2 s); a
+    rigid-sphere heap at the task's 2 ml spheres stands higher, not lower. Bound: 7 % low,
+    1 % high."""
+    fluid = _fluid(0.0)
+    assert fluid.n == int(round(0.3e-3 / 0.008**3)) and not fluid.left.any()
+    surface = np.sort(fluid.x[:, 2])[-30:].mean() + 0.004
+    water = 0.3e-3 / (np.pi * BottleShape().sections[0][2] ** 2)
+    assert 0.93 * water < surface < 1.01 * water
+
+
+def test_fluid_reference_holds_below_the_lip_and_drains_above_it():
+    assert capacity_below_lip_l(BottleShape(), np.radians(60.0)) > 0.3
+    held = _fluid(60.0)
+    assert not held.left.any()
+    # At 150 deg nothing stays below the lip (V_cap = 0): the liquid runs out through the
+    # neck at once (measured: a quarter of it within 0.5 s at d0 = 8 mm).
+    drained = _fluid(150.0)
+    assert drained.poured_l() > 0.15 * 0.3
+    assert np.count_nonzero(drained.left) * drained.unit_l == pytest.approx(drained.poured_l())
