@@ -77,8 +77,8 @@ def test_record_throwing_with_gui_under_xvfb_gives_the_same_demonstration(xvfb_d
     gui_db, direct_db = tmp_path / "gui.db", tmp_path / "direct.db"
     queries = tmp_path / "q.json"
     # One demonstration, where the teacher's flick lands within a centimetre without aiming
-    # (about 0.79 m, 0.47 rad), so it is one guiding and one throw in the GUI.
-    queries.write_text("[[0.79, 0.47]]")
+    # (about 1.12 m, 0.25 rad), so it is one guiding and one throw in the GUI.
+    queries.write_text("[[1.12, 0.25]]")
     t0 = time.monotonic()
     run = subprocess.run([sys.executable, "-m", "kinpractice.cli", "record", "throwing", "--out", str(gui_db),
                           "--queries", str(queries), "--gui"],
