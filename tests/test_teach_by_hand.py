@@ -161,8 +161,10 @@ def test_throwing_take_is_thrown_and_stored_like_the_recorded_demonstration(tmp_
 
     task = ThrowingTask()
     query = np.array([0.6, 0.7])
-    # A quick pull of the wrist up and back: a flick the replay can throw within the joint limits.
-    flick = np.array([-0.10, 0.0, 0.18])
+    # A quick pull of the wrist up and back: a flick the replay can throw within the joint limits
+    # (with the torso leaning forward, a steeper pull spins joint 6 past its 1.76 rad/s in the
+    # replay's joint path; this one throws the ball backwards, 0.65 m, which is stored as it is).
+    flick = np.array([-0.12, 0.0, 0.12])
     hand = ScriptedHand("arm_left_7_link", lambda t: flick * min(t / 0.35, 1.0) ** 2, grab_s=0.2, release_s=0.6,
                         keys_at=[(0.1, "r"), (0.9, "r"), (1.0, "s"), (1.1, "q")],
                         stiffness_n_m=2000.0, damping_ns_m=80.0, max_force_n=400.0)
