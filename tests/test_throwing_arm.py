@@ -5,7 +5,7 @@ import pytest
 
 from kinpractice.tasks.throwing import ThrowingTask, simulate_throw
 from kinpractice.tasks.throwing._session import _CONNECTION, close_client
-from kinpractice.tasks.throwing.arm_path import ARM_BASE_POSITION_M, default_spoon_chain, plan_joint_path
+from kinpractice.tasks.throwing.arm_path import ARM_BASE_POSITION_M, default_spoon_chain, fk_batch, plan_joint_path
 from kinpractice.tasks.throwing.task import DEMO_Q_START
 
 
@@ -132,3 +132,30 @@ def test_merged_hand_has_the_dynamics_of_the_unmerged_arm():
     finally:
         pb.disconnect(cid)
         os.unlink(tmp)
+
+
+def test_a_joint_path_passing_a_limit_by_its_fitting_error_is_held_at_the_limit():
+    # A joint DMP fitted to a recording that touches arm_left_2_joint's lower limit (0 rad)
+    # undershoots it by its fitting error: up to JOINT_LIMIT_SLACK_RAD the arm holds the
+    # limit there; farther is the joint limit failure it always was.
+    from kinpractice.tasks.throwing.arm_path import JOINT_LIMIT_SLACK_RAD, joint_path
+    from kinpractice.tasks.throwing.teacher import DEMO_Q_START
+
+    chain = default_spoon_chain()
+    t = np.arange(50) / 240.0
+    q = np.repeat(DEMO_Q_START[None], 50, axis=0)
+    q[:, 1] = 0.05 * np.cos(np.pi * t / t[-1])  # 0.05 -> -0.05 rad
+    qd = np.gradient(q, t, axis=0)
+    for depth, held in ((0.5 * JOINT_LIMIT_SLACK_RAD, True), (2.0 * JOINT_LIMIT_SLACK_RAD, False)):
+        qs = q.copy()
+        qs[:, 1] = np.maximum(q[:, 1], -depth)
+        path = joint_path(chain, t, qs, qd)
+        if held:
+            assert path.failure is None
+            assert path.q[:, 1].min() == 0.0 and np.all(path.qd[qs[:, 1] < 0, 1] == 0.0)
+            # Elsewhere the path is the one given, and its tool poses are its forward kinematics.
+            free = qs[:, 1] >= 0
+            assert np.array_equal(path.q[free], qs[free])
+            np.testing.assert_allclose(path.positions_m, fk_batch(chain, path.q)[0], rtol=0, atol=1e-12)
+        else:
+            assert "arm_left_2_joint below its lower position limit" in path.failure
