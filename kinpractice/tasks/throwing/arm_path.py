@@ -46,11 +46,11 @@ FOLLOW_ROT_TOL_RAD = np.deg2rad(1.0)
 #: Torso (torso_2_link) position in the world, metres (as the sim's Arm default).
 ARM_BASE_POSITION_M = (0.0, 0.0, 1.0)
 #: Torso pitch, radians: the torso leans forward (a rotation about the world y axis), as the
-#: Talos torso's pitch joint can. Upright (0), the flick's ball flies over the shoulder a few
-#: centimetres above it: a throw of the exploration slightly slower than the demonstration's
-#: drops on the shoulder (13-17 % of the throws at weight noise 0.005); leaning forward by
-#: 0.2 rad turns the release forward, the ball lands 0.3-0.4 m farther and clears the shoulder
-#: (0 of 60 explored throws at noise 0.01, seed 100).
+#: Talos torso's pitch joint can. Upright (0), the flick's ball passes just above the
+#: shoulder: an explored throw slightly slower than the demonstration's drops on it (13-17 %
+#: of the throws at weight noise 0.005, scenarios/throw_exploration_room.py, seeds 0-2);
+#: leaning forward by 0.2 rad turns the release forward, the ball lands 0.3-0.4 m farther and
+#: touches the robot in 1-4 % of the explored throws at noise 0.01 (0 at 0.005).
 ARM_BASE_PITCH_RAD = 0.2
 #: Torso orientation in the world, unit quaternion (w, x, y, z).
 ARM_BASE_QUAT_WXYZ = (float(np.cos(ARM_BASE_PITCH_RAD / 2)), 0.0, float(np.sin(ARM_BASE_PITCH_RAD / 2)), 0.0)
