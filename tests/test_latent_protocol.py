@@ -52,6 +52,11 @@ def test_study_tests_on_held_out_targets_over_training_seeds():
 
     tab = reconstruction_study(X, roll, database_sizes=(20, 60), latent_sizes=(2,), n_test=15, seed=1,
                                models=("pca",), groups=groups, training_seeds=(0, 1, 2))
+    assert tab["clipped_sizes"] == {}
+    # 75 requested, 60 left after holding out 2 targets: trained on all 60 and said so.
+    clipped = reconstruction_study(X, roll, database_sizes=(20, 75), latent_sizes=(2,), n_test=15, seed=1,
+                                   models=("pca",), groups=groups)
+    assert clipped["database_sizes"] == [20, 60] and clipped["clipped_sizes"] == {"75": 60}
     assert tab["split"] == "by group (held-out targets)" and tab["n_test"] == 20
     assert len(tab["test_groups"]) == 2
     assert tab["training_pool"] == 60 and tab["training_seeds"] == [0, 1, 2]

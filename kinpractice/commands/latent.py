@@ -193,6 +193,9 @@ def run_study(args) -> int:
           f"position error settles at database size {where(f['position_mse_m2']['database_size'])}, L "
           f"{where(f['position_mse_m2']['latent_dim'])}; orientation at "
           f"{where(f['orientation_mse_rad2']['database_size'])}, L {where(f['orientation_mse_rad2']['latent_dim'])}")
+    if table.get("clipped_sizes"):
+        print(f"database sizes {', '.join(table['clipped_sizes'])} exceed the {table['training_pool']} movements "
+              "left for training after holding out the test targets; they were trained on all of them")
     print("figures: " + ", ".join(str(args.out / p) for p in table["figures"]))
     return 0
 

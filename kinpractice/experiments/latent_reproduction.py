@@ -355,7 +355,8 @@ def reproduce_latent(
                        "pca_spectrum": spectrum,
                        "per_target": convergence["targets"]},
         "study": {"split": table.get("split"), "test_targets": table.get("test_groups"), "n_test": table["n_test"],
-                  "training_seeds": table.get("training_seeds"), "table": _study_rows(table),
+                  "training_seeds": table.get("training_seeds"), "training_pool": table.get("training_pool"),
+                  "clipped_sizes": table.get("clipped_sizes"), "table": _study_rows(table),
                   "findings": {k: v for k, v in table.get("findings", {}).items()
                                if k not in ("pca_spectrum_all_throws", "mean_throw_baseline")}},
         "tuning": {"spaces": tuned["spaces"], "reward": tuned["reward"], "seed": tuning.seed,

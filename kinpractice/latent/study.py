@@ -24,6 +24,7 @@ The paper reports that the error settles for databases above 200 examples and L 
 from __future__ import annotations
 
 import json
+import logging
 import os
 from typing import Any, Callable, Iterable, Sequence
 
@@ -33,6 +34,8 @@ from kinpractice.primitives.quaternion import qangle
 
 from .autoencoder import Autoencoder
 from .pca import PCABaseline
+
+logger = logging.getLogger(__name__)
 
 __all__ = ["reconstruction_study", "held_out_split", "trajectories", "cartesian_dmp_rollout", "CartesianDMPRollout", "plot_study_heatmaps", "plot_ae_vs_pca", "save_table"]
 
@@ -183,7 +186,8 @@ def reconstruction_study(
         ``batch`` method ((B, D) -> (B, T, 3), (B, T, 4)), that is used instead, e.g.
         :class:`CartesianDMPRollout` from :func:`cartesian_dmp_rollout`.
     database_sizes : sequence of int
-        Training-set sizes; sizes above the pool are clipped to it.
+        Training-set sizes; a size above the pool is trained on the whole pool, logged as a
+        warning and listed in the table's ``clipped_sizes`` (requested -> used).
     latent_sizes : sequence of int
         Values of L (the paper: 2..10).
     n_test : int
@@ -237,6 +241,12 @@ def reconstruction_study(
         orders = {s: pool_idx[np.random.default_rng([int(seed), s]).permutation(len(pool_idx))] for s in seeds}
     test = X[test_idx]
     sizes = _clip_sizes(database_sizes, len(pool_idx))
+    # Holding out whole targets leaves a pool that need not hold every requested size: such a size
+    # is trained on the whole pool instead, and the table says so.
+    clipped = {str(int(m)): int(len(pool_idx)) for m in sorted(set(database_sizes)) if m > len(pool_idx)}
+    if clipped:
+        logger.warning("the training pool holds %d vectors after holding out %d test vectors: database sizes %s "
+                       "are trained on the whole pool", len(pool_idx), len(test_idx), ", ".join(clipped))
     if sizes[0] < 3:
         raise ValueError(f"the training pool holds {len(pool_idx)} vectors, too few for a study")
     Ls = sorted({int(L) for L in latent_sizes})
@@ -319,6 +329,7 @@ def reconstruction_study(
         "seed": seed,
         "training_seeds": seeds,
         "database_sizes": sizes,
+        "clipped_sizes": clipped,
         "latent_sizes": Ls,
         "hidden": [int(h) for h in hidden],
         "training": fit_kwargs,
