@@ -88,11 +88,18 @@ def glass_contents_mask(positions_m: np.ndarray, glass_pos_m, glass_rotation, sh
 
 @dataclass(frozen=True)
 class ScaleShape:
-    """Kitchen scale: square base and round pan, metres and kilograms."""
+    """Kitchen scale: square base and round pan, metres and kilograms.
+
+    The pan is no wider than the glass's foot (38 mm): the scale weighs whatever
+    rests on its pan, so with a wider pan liquid poured beside the glass onto the
+    pan reads as glass content, and practice learned to pour there (R from the
+    sensors 0.95-0.995 with an empty glass). Liquid beside a glass this pan holds
+    falls on the base or the table and is spill, as the reward needs.
+    """
 
     base_half_m: float = 0.08
     base_height_m: float = 0.02
-    pan_radius_m: float = 0.06
+    pan_radius_m: float = 0.038
     pan_height_m: float = 0.008
     pan_mass_kg: float = 0.3
 
