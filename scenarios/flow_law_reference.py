@@ -13,6 +13,8 @@ pose after every physics step is the schedule every reference is driven along:
   task's C_d and at the C_d fitted to the fluid (least mean RMS of poured volume over the three fills).
 
 Compared per fill: RMS of poured volume over the pour, onset (5 ml poured), time to 0.2 l.
+The fluid's own discharge coefficient through a sharp-edged hole of the neck's radius
+(an inverted jar, Torricelli's set-up; water ~0.61) is measured beside it (``orifice_check``).
 Also the fluid reference's own spread: a second seed and a coarser and a finer lattice at
 0.3 l (``--spread``), each named. Results: JSON (``--out``), a plot (``--plot``), every run cached in
 ``--work`` (rerun to resume)::
@@ -157,6 +159,15 @@ def main(argv=None) -> int:
             c["settings"] = ref["settings"]
             result["fluid_spread"][name] = c
             curves[k][f"fluid_{name}"] = ref["poured_l"]
+    # The liquid's own discharge coefficient through a sharp-edged hole of the neck's radius
+    # (Torricelli's set-up; water: ~0.61), at the reference's spacing and 20 % finer.
+    from kinpractice.tasks.pouring.fluid_reference import orifice_discharge_coefficient
+
+    result["orifice_check"] = {}
+    for d0 in (args.spacing, round(args.spacing * 0.8, 6)):
+        result["orifice_check"][f"d0={d0:g}"] = _cached(
+            args.work, f"orifice_r0.013_d{d0:g}",
+            lambda: orifice_discharge_coefficient(0.013, FluidSettings(spacing_m=d0)))
     args.out.parent.mkdir(parents=True, exist_ok=True)
     tmp = args.out.with_suffix(".tmp")
     tmp.write_text(json.dumps(result, indent=1) + "\n")

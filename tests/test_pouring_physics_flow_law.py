@@ -126,3 +126,16 @@ def test_fluid_reference_holds_below_the_lip_and_drains_above_it():
     drained = _fluid(150.0)
     assert drained.poured_l() > 0.15 * 0.3
     assert np.count_nonzero(drained.left) * drained.unit_l == pytest.approx(drained.poured_l())
+
+
+def test_fluid_reference_drains_an_orifice_with_the_textbook_coefficient():
+    """Torricelli's set-up, the ground truth the reference is held to: a jar held upside down,
+    its liquid running out through a round hole in a 2 mm plate. Water through a sharp-edged
+    orifice has C_d ~ 0.61 (vena contracta). Measured: 0.53 with 5 particle spacings across
+    the hole (40 mm hole, d0 = 8 mm, this test), 0.54 and 0.60 with 5.2 and 6.5 across the
+    task's 26 mm neck (d0 = 5 and 4 mm): it converges towards the textbook value from below.
+    Bounds 0.45-0.70."""
+    from kinpractice.tasks.pouring.fluid_reference import orifice_discharge_coefficient
+
+    out = orifice_discharge_coefficient(hole_radius_m=0.020, settings=FluidSettings(spacing_m=0.008))
+    assert 0.45 <= out["discharge_coefficient"] <= 0.70, out

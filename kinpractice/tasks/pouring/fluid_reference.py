@@ -362,3 +362,37 @@ def fluid_bottle_pour(path, settings: FluidSettings = FluidSettings(), seed: int
         "lost_while_settling_l": lost, "cpu_s": fluid.cpu_s,
         "settings": {k: getattr(settings, k) for k in settings.__dataclass_fields__},
     }
+
+
+def orifice_discharge_coefficient(hole_radius_m: float = 0.013, settings: FluidSettings = FluidSettings(),
+                                  jar_radius_m: float = 0.04, volume_l: float = 0.4, plate_m: float = 0.002,
+                                  window_l=(0.05, 0.25)) -> dict:
+    """The liquid's own C_d: a jar with a round hole in a thin plate, held upside down (Torricelli's set-up).
+
+    The jar (``jar_radius_m``, 10 cm tall) ends in a ``plate_m`` thick plate with a hole of
+    ``hole_radius_m`` (a :class:`BottleShape` whose last section is that short "neck"); the
+    liquid starts at rest in the inverted jar. C_d = Q / (A sqrt(2 g h)) with Q the mean
+    outflow while ``window_l`` litres have left and h the mean head above the hole over that
+    window. A sharp-edged orifice has C_d ~ 0.61 in water (textbook value, vena contracta).
+    """
+    shape = BottleShape(sections=((0.0, 0.10, jar_radius_m), (0.10, 0.10 + plate_m, hole_radius_m)),
+                        empty_mass_kg=0.2)
+    rot = np.diag([-1.0, 1.0, -1.0])  # upside down (a half turn about y)
+    fluid = BottleFluid(shape, volume_l, np.zeros(3), rot, settings)
+    dt = 1.0 / 240.0
+    t, out = [], []
+    while fluid.poured_l() < window_l[1] and len(t) < 240 * 5:
+        fluid.step(np.zeros(3), rot, dt)
+        t.append(len(t) * dt + dt)
+        out.append(fluid.poured_l())
+    t, out = np.asarray(t), np.asarray(out)
+    i0, i1 = int(np.searchsorted(out, window_l[0])), int(np.searchsorted(out, window_l[1]))
+    if i1 >= len(out) or i1 <= i0:
+        raise ValueError(f"the jar did not release {window_l[1]} l within {t[-1]:.1f} s")
+    q = (out[i1] - out[i0]) / (t[i1] - t[i0]) * M3_PER_L
+    left_m3 = (volume_l - 0.5 * (out[i0] + out[i1])) * M3_PER_L
+    head = left_m3 / (np.pi * jar_radius_m**2) + plate_m
+    area = np.pi * hole_radius_m**2
+    return {"discharge_coefficient": float(q / (area * np.sqrt(2.0 * GRAVITY_M_S2 * head))), "flow_m3_s": float(q),
+            "head_m": float(head), "particles": fluid.n, "hole_radius_m": hole_radius_m,
+            "spacing_m": settings.spacing_m}
