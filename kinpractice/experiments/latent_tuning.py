@@ -16,7 +16,9 @@ The tuning targets and seeds are disjoint from the evaluation's: the tuning seed
 must differ from the evaluation seed (the project tunes on seeds >= 100 and reports
 on 0..4), so every exploration draw and roll-out seed differs; the tuning targets
 are drawn with the tuning seed and kept ``min_separation`` away from the evaluation
-targets and from every target of the collection (:func:`tune_steps` checks both).
+targets (:func:`tune_steps` checks both). They may lie near targets of the collection,
+as the evaluation targets may not: where the arm can throw is a small region, and the
+evaluation's fresh targets already take the places away from the collection's.
 
 Landing spread: the distance between where the start movement lands and where
 one first exploration sample around it lands (mean and median over ``n_samples``
@@ -104,16 +106,15 @@ def step_of(config, space: str) -> Any:
 
 def tuning_targets(setup, learning, tuning: TuningConfig, avoid_queries, evaluation_targets, start=None,
                    reach_points=None) -> np.ndarray:
-    """Tuning targets: drawn with the tuning seed, away from the collection's and the evaluation's targets."""
+    """Tuning targets: drawn with the tuning seed, ``min_separation`` away from the evaluation's targets
+    (``avoid_queries``, the collection's targets, are not avoided: module docstring)."""
     from kinpractice.experiments.latent_learn import draw_test_targets
 
     if int(tuning.seed) == int(learning.seed):
         raise ValueError(f"the tuning seed ({tuning.seed}) must differ from the evaluation seed ({learning.seed}) "
                          "so steps are never tuned on the reported runs")
-    avoid = [np.asarray(q, dtype=float).reshape(-1, np.asarray(evaluation_targets).shape[1])
-             for q in (avoid_queries, evaluation_targets) if q is not None and len(q)]
     cfg = replace(learning, n_runs=tuning.n_runs, n_iterations=tuning.n_iterations, seed=int(tuning.seed))
-    return draw_test_targets(setup, cfg, np.concatenate(avoid) if avoid else None, start, reach_points)
+    return draw_test_targets(setup, cfg, np.asarray(evaluation_targets, dtype=float), start, reach_points)
 
 
 def _score(case: dict[str, Any]) -> dict[str, Any]:
