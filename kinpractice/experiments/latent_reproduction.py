@@ -78,7 +78,9 @@ class ReproduceSizes:
     n_iterations: int = 40
     n_targets: int = 48
     study_seeds: tuple[int, ...] = (0, 1, 2)
-    tuning_factors: tuple[float, ...] = (0.25, 0.5, 1.0, 2.0, 4.0)
+    # Wide enough that the chosen step lies inside the grid on the throwing task: 4 was the
+    # largest factor of a narrower grid and both spaces chose it (seed-100 tuning targets).
+    tuning_factors: tuple[float, ...] = (0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0)
     tuning_runs: int = 8
     tuning_iterations: int = 20
     spread_samples: int = 16
@@ -92,7 +94,7 @@ FULL = ReproduceSizes()
 QUICK = ReproduceSizes(database_sizes=(25, 50, 100, 200), latent_sizes=(2, 4, 6), n_test=45,
                        training={"max_epochs": 300, "patience": 30, "val_fraction": 0.2, "batch_size": 32, "lr": 1e-3},
                        model_training_throws=100, n_runs=8, n_iterations=20, n_targets=24,
-                       tuning_factors=(0.5, 1.0, 2.0), tuning_runs=4, tuning_iterations=15, spread_samples=8)
+                       tuning_factors=(0.5, 1.0, 2.0, 4.0, 8.0), tuning_runs=4, tuning_iterations=15, spread_samples=8)
 
 
 def _read_json(path: Path):
