@@ -210,6 +210,16 @@ def new_search(setup, space: str, start, config: LearningConfig, run: int, rewar
                             proposal=reward.proposal)
 
 
+def cached_case(cache, store, key: tuple, run):
+    """``cache(*key)`` if it holds the case, else ``run()``, handed to ``store(*key, case)`` (resuming a study)."""
+    case = cache(*key) if cache is not None else None
+    if case is None:
+        case = run()
+        if store is not None:
+            store(*key, case)
+    return case
+
+
 def run_case(
     setup,
     space: str,
@@ -351,12 +361,8 @@ def compare_spaces(
     cases: dict[str, dict[str, Any]] = {}
     for space in spaces:
         for reward in rewards:
-            record = cache(space, reward) if cache is not None else None
-            if record is None:
-                record = run_case(setup, space, reward, kb, targets, config, model=model, backend=backend,
-                                  progress=progress)
-                if store is not None:
-                    store(space, reward, record)
+            record = cached_case(cache, store, (space, reward), lambda: run_case(
+                setup, space, reward, kb, targets, config, model=model, backend=backend, progress=progress))
             cases.setdefault(space, {})[reward] = record
     return {
         "config": config.to_json(),

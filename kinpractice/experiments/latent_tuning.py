@@ -149,7 +149,7 @@ def tune_steps(
     finished grid points (resumption). Returns ``{"spaces": {space: {"grid": [...],
     "chosen_factor", "chosen_step"}}, "targets", "config", "evaluation_seed"}``.
     """
-    from kinpractice.experiments.latent_learn import run_case
+    from kinpractice.experiments.latent_learn import cached_case, run_case
 
     tuning = tuning.validate()
     if int(tuning.seed) == int(learning.seed):
@@ -169,12 +169,8 @@ def tune_steps(
         grid = []
         for f in tuning.factors:
             cfg = scaled_learning(base, space, f)
-            case = cache(space, f) if cache is not None else None
-            if case is None:
-                case = run_case(setup, space, reward, kb, targets, cfg, model=model, backend=backend,
-                                progress=progress)
-                if store is not None:
-                    store(space, f, case)
+            case = cached_case(cache, store, (space, f), lambda: run_case(
+                setup, space, reward, kb, targets, cfg, model=model, backend=backend, progress=progress))
             grid.append({"factor": float(f), "step": step_of(cfg, space), **_score(case)})
             logger.info("tuning %s x%.3g: %.2f roll-outs to first hit", space, f, grid[-1]["mean_censored"])
         best = min(grid, key=lambda g: (g["mean_censored"], g["failed_throws"], abs(np.log(g["factor"]))))
