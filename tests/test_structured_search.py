@@ -284,23 +284,26 @@ class Interrupt(Exception):
     pass
 
 
+def _interrupted(path, demos, n_new, cfg, stop_when):
+    """A database whose expansion by ``n_new`` (LWR, seed 2) was interrupted where ``stop_when(progress)``; reopened."""
+    killed = make_db(path, demos)
+
+    def die(progress):
+        if stop_when(progress):
+            raise Interrupt
+
+    with pytest.raises(Interrupt):
+        expand_database(TASK, killed, LWRGeneralizer(), n_new, config=cfg, seed=2, backend="serial", callback=die)
+    killed.close()
+    return KnowledgeBase(path)
+
+
 def test_interrupted_expansion_resumes_to_the_same_database(tmp_path, grid_demos):
     cfg = StructuredSearchConfig(threshold=0.9)
     whole = make_db(tmp_path / "whole.db", grid_demos)
     expand_database(TASK, whole, LWRGeneralizer(), 4, config=cfg, seed=2, backend="serial")
 
-    path = tmp_path / "killed.db"
-    killed = make_db(path, grid_demos)
-
-    def die_after_two(progress):
-        if progress.index == 1:
-            raise Interrupt
-
-    with pytest.raises(Interrupt):
-        expand_database(TASK, killed, LWRGeneralizer(), 4, config=cfg, seed=2, backend="serial",
-                        callback=die_after_two)
-    killed.close()
-    resumed_kb = KnowledgeBase(path)
+    resumed_kb = _interrupted(tmp_path / "killed.db", grid_demos, 4, cfg, lambda progress: progress.index == 1)
     assert resumed_kb.get_state("expansion:reach")["next"] == 2
     res = expand_database(TASK, resumed_kb, LWRGeneralizer(), 4, config=cfg, seed=2, backend="serial")
     assert res.resumed_at == 2
@@ -403,18 +406,7 @@ def test_certain_first_practises_the_same_design_outwards_and_resumes(tmp_path, 
             known.append(design_unit[k])
     assert order != sorted(order)  # measured [1, 2, 4, 3, 0] with seed 2
 
-    path = tmp_path / "killed.db"
-    killed = make_db(path, grid_demos)
-
-    def die_after_two(progress):
-        if progress.done == 2:
-            raise Interrupt
-
-    with pytest.raises(Interrupt):
-        expand_database(TASK, killed, LWRGeneralizer(), 5, config=cfg, seed=2, backend="serial",
-                        callback=die_after_two)
-    killed.close()
-    resumed = KnowledgeBase(path)
+    resumed = _interrupted(tmp_path / "killed.db", grid_demos, 5, cfg, lambda progress: progress.done == 2)
     again = expand_database(TASK, resumed, LWRGeneralizer(), 5, config=cfg, seed=2, backend="serial")
     assert [h["index"] for h in again.history] == order
     assert whole.get_state("expansion:reach") == resumed.get_state("expansion:reach")
