@@ -50,7 +50,7 @@ def test_reproduces_training_movements(gen, nonlinear_demos):
     pred, starts = gen.predict_parameters(GRID)
     scale = np.ptp(target, axis=0).max()
     # GPR: the white-noise level is bounded at 1e-2 of the output variance and settles near its floor, so
-    # training outputs come back within 1e-3 of the largest output range (measured ~1e-6).
+    # training outputs come back within 1e-3 of the largest output range (measured 7.6e-4).
     # LWR with bandwidth 0.1 over a grid of spacing 0.5: a neighbour weighs exp(-25) ~ 1e-11.
     assert np.max(np.abs(pred - target)) < 1e-3 * scale
     np.testing.assert_allclose(starts, np.tile([0.1, -0.2], (len(GRID), 1)), atol=1e-6)
@@ -69,10 +69,25 @@ def test_exact_between_examples_of_a_linear_teacher(gen):
     pred, _ = gen.predict_parameters(between)
     scale = np.ptp(truth, axis=0).max()
     # LWR is locally linear, exact for a linear map but for the bias of its 1e-8 ridge on the slope
-    # (measured 1e-8 of the output range, asserted 1e-6). GPR with an RBF kernel only approximates a
-    # plane; measured 4e-5 of the output range on this grid, asserted 1e-3.
-    tol = 1e-6 if isinstance(gen, LWRGeneralizer) else 1e-3
-    assert np.max(np.abs(pred - truth)) < tol * scale
+    # (measured 1e-8 of the output range). GPR's linear kernel part carries a plane exactly, the squared
+    # exponential goes to its amplitude floor (measured 4e-11). Both asserted 1e-6.
+    assert np.max(np.abs(pred - truth)) < 1e-6 * scale
+
+
+def test_gpr_between_box_corners_follows_the_trend():
+    # Examples only at the corners of the query box (the pouring task's demonstrations): a zero-mean
+    # process with a length scale of the corner spacing pulls the in-between movements towards the mean
+    # movement; the linear kernel part follows the examples' trend.
+    corners = np.array([[x, z] for x in (0.0, 1.0) for z in (0.0, 1.0)])
+    between = np.array([[0.25, 0.25], [0.75, 0.4], [0.1, 0.9]])
+    demo_corners = demos(corners, nonlinear=False)
+    truth = vectors(demos(between, nonlinear=False))
+    scale = np.ptp(truth, axis=0).max()
+    err = {lp: np.max(np.abs(GPRGeneralizer(linear_part=lp).fit(corners, demo_corners)
+                             .predict_parameters(between)[0] - truth)) / scale for lp in (True, False)}
+    # Measured: 1e-10 with the linear part, 0.14 of the output range without it.
+    assert err[True] < 1e-6
+    assert err[False] > 0.05
 
 
 @pytest.mark.parametrize("gen", [GPRGeneralizer(), LWRGeneralizer()], ids=["gpr", "lwr"])

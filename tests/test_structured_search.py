@@ -116,9 +116,14 @@ def test_trajectory_costs_eq6():
     np.testing.assert_allclose(c, [[0.5, 11.0]])
 
 
+#: GPR without its linear kernel part: the search tests need a G(q) that leaves the search work to do
+#: (with it, G alone reaches R >= 0.9 at 4 of the 5 in-between queries, 0.83-0.99; without, at none: 0.75-0.86).
+CONSTANT_MEAN_GPR = {"linear_part": False}
+
+
 @pytest.fixture(scope="module")
 def gpr(grid_demos):
-    return GPRGeneralizer().fit(GRID, grid_demos)
+    return GPRGeneralizer(**CONSTANT_MEAN_GPR).fit(GRID, grid_demos)
 
 
 def test_search_reaches_threshold_in_few_executions(gpr, grid_demos):
@@ -259,11 +264,11 @@ def mean_hand_error(gen):
 
 def test_expansion_adds_movements_and_improves_generalization(tmp_path, grid_demos):
     kb = make_db(tmp_path / "kb.db", grid_demos)
-    before = mean_hand_error(GPRGeneralizer().fit(GRID, grid_demos))
+    before = mean_hand_error(GPRGeneralizer(**CONSTANT_MEAN_GPR).fit(GRID, grid_demos))
     seen = []
     # Threshold 0.95 (hand within 7.5 mm): movements accepted at 0.9 may be 15 mm off, and examples
     # that far off make GPR worse at some in-between queries rather than better.
-    res = expand_database(TASK, kb, GPRGeneralizer(), 6, config=StructuredSearchConfig(threshold=0.95), seed=3,
+    res = expand_database(TASK, kb, GPRGeneralizer(**CONSTANT_MEAN_GPR), 6, config=StructuredSearchConfig(threshold=0.95), seed=3,
                           backend="serial", callback=seen.append)
     assert [p.index for p in seen] == list(range(6)) and seen[-1].total == 6
     assert seen[-1].total_executions == res.total_executions == sum(h["executions"] for h in res.history)
@@ -273,7 +278,7 @@ def test_expansion_adds_movements_and_improves_generalization(tmp_path, grid_dem
     for mv in practice:
         assert mv.reward >= 0.95 and mv.extra["executions"] >= 1 and "distance_m" in mv.measurements
         assert dmp_from_movement(mv).n_basis == 10
-    after = mean_hand_error(fit_generalizer(GPRGeneralizer(), kb, "reach"))
+    after = mean_hand_error(fit_generalizer(GPRGeneralizer(**CONSTANT_MEAN_GPR), kb, "reach"))
     # Measured: mean hand error at the in-between queries 29.7 mm with the 9 demonstrations, 6.9 mm
     # after the practised movements (7-15 mm with seeds 1-4, ratio <= 0.49); asserted ratio < 0.6.
     assert after < 0.6 * before
@@ -349,7 +354,11 @@ def test_gpr_relative_std_is_small_at_examples_and_grows_away_from_them(grid_dem
     between = gpr.relative_std(np.array([[0.4, 0.3], [0.6, 0.5]]))
     outside = gpr.relative_std(np.array([[1.5, 1.5]]))
     assert np.all(between > 5 * at_examples.max()) and np.all(between < outside)
-    assert outside[0] == pytest.approx(1.0, abs=1e-3)
+    # Far away the squared exponential knows nothing, but the examples fix the linear kernel part, so
+    # the posterior std stays below the prior's; without the linear part the two meet.
+    assert 0.1 < outside[0] < 1.0
+    far = GPRGeneralizer(**CONSTANT_MEAN_GPR).fit(GRID, grid_demos).relative_std(np.array([[1.5, 1.5]]))
+    assert far[0] == pytest.approx(1.0, abs=1e-3)
     assert np.ndim(gpr.relative_std(np.array([0.4, 0.3]))) == 0
     assert lwr.relative_std(np.array([0.4, 0.3])) is None
 

@@ -9,12 +9,23 @@ all normalized outputs ``[w, tau, g, y0]``; the posterior mean
     G(q) = k(q, Q) (K(Q, Q) + sigma_n^2 I)^-1 Y
 
 is the prediction (Rasmussen & Williams 2006, eq. 2.23). The kernel is an
-anisotropic squared exponential plus white noise,
+anisotropic squared exponential, a linear part and white noise,
 
-    k(q, q') = s^2 exp(-1/2 sum_j (q_j - q'_j)^2 / l_j^2) + sigma_n^2 [q = q'],
+    k(q, q') = s^2 exp(-1/2 sum_j (q_j - q'_j)^2 / l_j^2) + c^2 (1 + q^T q') + sigma_n^2 [q = q'],
 
-with ``s``, ``l_j`` and ``sigma_n`` chosen by maximizing the log marginal
-likelihood (scikit-learn's L-BFGS-B with restarts). Inputs are standardized
+with ``s``, ``l_j``, ``c`` and ``sigma_n`` chosen by maximizing the log marginal
+likelihood. The linear part is a Bayesian linear model in the query (a
+Gaussian prior on an offset and a slope per query dimension, Rasmussen &
+Williams section 2.1.2) under the squared exponential: without it a process
+whose length scale is of the order of the example spacing pulls every
+prediction between the examples towards the mean movement. From the pouring
+task's 8 corner demonstrations (tuning seeds 100 and 101, 18 in-between test
+queries) GPR without the linear part missed the target fill by 0.066 and
+0.048 l (spill 0.070 and 0.033 l), with it by 0.032 and 0.031 l (spill 0.016
+and 0.007 l), as well as locally weighted linear regression; where the
+examples vary smoothly but not linearly, the marginal likelihood leaves the
+linear part small (the tests' trigonometric teacher). The hyperparameters are found by
+scikit-learn's L-BFGS-B with restarts). Inputs are standardized
 with the training mean and standard deviation.
 
 Outputs are centred and divided per dimension by
@@ -41,7 +52,7 @@ import warnings
 import numpy as np
 from sklearn.exceptions import ConvergenceWarning
 from sklearn.gaussian_process import GaussianProcessRegressor
-from sklearn.gaussian_process.kernels import RBF, ConstantKernel, WhiteKernel
+from sklearn.gaussian_process.kernels import RBF, ConstantKernel, DotProduct, WhiteKernel
 
 from kinpractice.generalize._base import Generalizer
 
@@ -53,14 +64,23 @@ class GPRGeneralizer(Generalizer):
 
     Parameters
     ----------
-    length_scale_bounds : (float, float), default (1e-2, 1e2)
-        Bounds of the RBF length scales, in standardized query units.
+    length_scale_bounds : (float, float), default (0.5, 1e2)
+        Bounds of the RBF length scales, in standardized query units. The
+        lower bound lies below the spacing of 40-50 examples spread over a
+        3-D query box (~0.8); shorter scales are not determined by such
+        examples, and with the linear part the marginal likelihood can then
+        prefer "linear plus a spike at each example" (on the tests' returning
+        teacher with one practised goal moved by 0.01 rad: length scale 0.01,
+        weights at a new query 7.6 % of their range off; with the bound 0.85 %).
     amplitude_bounds : (float, float), default (1e-3, 1e3)
         Bounds of the signal variance ``s^2`` (standardized outputs).
-    noise_level_bounds : (float, float), default (1e-10, 1e-2)
+    noise_level_bounds : (float, float), default (1e-10, 1e-3)
         Bounds of the WhiteKernel variance, in standardized output units; the
-        low upper bound keeps the fit close to interpolating the examples,
-        which are successful movements, not noisy measurements.
+        low upper bound (a noise of 3 % of an output's scale) keeps the fit
+        close to interpolating the examples, which are successful movements,
+        not noisy measurements. At 1e-2, with the length-scale bound, the
+        marginal likelihood of the tests' 3 x 3 reaching grid prefers the
+        bound's noise to interpolation (relative std 0.2 at the examples).
     output_scale_floor : float, default 0.05
         Smallest output scale, as a fraction of the RMS magnitude of the
         quantity the output belongs to (module docstring).
@@ -68,6 +88,9 @@ class GPRGeneralizer(Generalizer):
         Extra random starts of the marginal-likelihood optimization.
     random_state : int, default 0
         Seed of those restarts, so the fit is deterministic.
+    linear_part : bool, default True
+        Add the linear kernel ``c^2 (1 + q^T q')`` (module docstring); its
+        amplitude ``c^2`` has ``amplitude_bounds``.
 
     Attributes
     ----------
@@ -81,13 +104,15 @@ class GPRGeneralizer(Generalizer):
 
     def __init__(
         self,
-        length_scale_bounds: tuple[float, float] = (1e-2, 1e2),
+        length_scale_bounds: tuple[float, float] = (0.5, 1e2),
         amplitude_bounds: tuple[float, float] = (1e-3, 1e3),
-        noise_level_bounds: tuple[float, float] = (1e-10, 1e-2),
+        noise_level_bounds: tuple[float, float] = (1e-10, 1e-3),
         output_scale_floor: float = 0.05,
         n_restarts_optimizer: int = 1,
         random_state: int = 0,
+        linear_part: bool = True,
     ) -> None:
+        self.linear_part = bool(linear_part)
         if not (np.isfinite(output_scale_floor) and output_scale_floor > 0):
             raise ValueError(f"output_scale_floor must be a positive fraction, got {output_scale_floor!r}")
         self.output_scale_floor = output_scale_floor
@@ -108,6 +133,8 @@ class GPRGeneralizer(Generalizer):
         kernel = ConstantKernel(1.0, self.amplitude_bounds) * RBF(
             length_scale=np.ones(m), length_scale_bounds=self.length_scale_bounds
         ) + WhiteKernel(noise_level=max(low_noise, 1e-6), noise_level_bounds=self.noise_level_bounds)
+        if self.linear_part:
+            kernel = kernel + ConstantKernel(1.0, self.amplitude_bounds) * DotProduct(sigma_0=1.0, sigma_0_bounds="fixed")
         self.output_mean_ = Y.mean(axis=0)
         self.output_scale_ = self._output_scales(Y)
         self.gp_ = GaussianProcessRegressor(
