@@ -105,6 +105,14 @@ class PouringSpec(TaskSpec):
         as much as the query does, and PI^2's update of it does not follow PoWER's update of the
         query, so the evaluated movement of step 5 combined the two into a worse one.
 
+        The rollouts per epoch and the exploration's size stay at the defaults (``K = 4``, query
+        std 0.05): on the tuning seeds' databases (GPR from the demonstrations and the first 10
+        movements each expansion accepted, 10 further design points each,
+        ``benchmarks/tune_pouring_search.py``, ``benchmarks/results/pouring_search_tuning_seeds100-101.json``)
+        K = 4 needed 14.7 executions per search, K = 3 14.65, K = 2 14.05, K = 3 with half or
+        double the exploration 16.4 and 15.2; every paired difference to K = 4 has a 95 %
+        interval across zero (e.g. K = 2: -0.65 [-4.9, +3.6]).
+
         Earlier protocol (ideal sensors, any-rollout acceptance, the plain search):
         the paper does not state its threshold. Measured with ``reproduce pouring
         --quick`` (seed 0, 6 new movements, 4 test queries, 2 workers): at

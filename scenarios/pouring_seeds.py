@@ -1,0 +1,116 @@
+"""The pouring reproduction over several seeds, each with its own demonstrations; prints JSON.
+
+Runs ``kinpractice reproduce pouring --seed S`` into ``OUT/seed-S`` for every seed (each run
+resumable on its own: run the same command again after an interruption), then reads the
+``summary.json`` of every seed folder in ``OUT`` and reports, seed by seed and over the seeds:
+accepted movements, executions per accepted movement (a rejected design point's executions
+count), and GPR's and LWR's fill error and spill at the test queries before and after the
+expansion (sensor readings and the simulator's truth), with the paired difference after - before
+and its 95 % t-interval over the seeds.
+
+Usage::
+
+    python scenarios/pouring_seeds.py --out runs --seeds 0 1 2 3 4 --add 40 --workers 1
+    python scenarios/pouring_seeds.py --out runs --collect     # only read the finished seeds
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+from scipy import stats
+
+METRICS = ("fill_error_l", "spill_l", "fill_error_l_true", "spill_l_true")
+
+
+def seed_row(summary: dict) -> dict:
+    exp = summary["expansion"]
+    row = {
+        "seed": summary["seed"],
+        "design_points": exp["design_points"],
+        "accepted": exp["accepted"],
+        "total_executions": exp["total_executions"],
+        "executions_per_accepted": exp["executions_per_accepted"],
+        "accepted_at_first_execution": sum(1 for h in exp["history"] if h["accepted"] and h["executions"] == 1),
+        "test_queries": summary["sizes"]["test_queries"],
+        "wall_time_s": summary["wall_time_s"],
+        "sensors": summary["sensors"],
+        "search": summary["search"],
+    }
+    generalizers = {summary["method"]: {"before": summary["before"], "after": summary["after"]}}
+    generalizers.update(summary.get("other_generalizers", {}))
+    for method, ev in generalizers.items():
+        row[method] = {m: [ev["before"]["mean"].get(m), ev["after"]["mean"].get(m)] for m in METRICS}
+        row[method]["failed_pours"] = [ev["before"]["failures"], ev["after"]["failures"]]
+    return row
+
+
+def paired(before, after) -> dict:
+    b, a = np.asarray(before, dtype=float), np.asarray(after, dtype=float)
+    d = a - b
+    out = {"before": [float(b.mean()), float(b.std(ddof=1)) if len(b) > 1 else 0.0],
+           "after": [float(a.mean()), float(a.std(ddof=1)) if len(a) > 1 else 0.0],
+           "difference": float(d.mean())}
+    if len(d) > 1:
+        half = float(stats.t.ppf(0.975, len(d) - 1) * d.std(ddof=1) / np.sqrt(len(d)))
+        out["ci95"] = [float(d.mean() - half), float(d.mean() + half)]
+    return out
+
+
+def aggregate(rows: list[dict]) -> dict:
+    epa = np.array([r["executions_per_accepted"] for r in rows], dtype=float)
+    out = {
+        "seeds": [r["seed"] for r in rows],
+        "accepted": int(sum(r["accepted"] for r in rows)),
+        "design_points": int(sum(r["design_points"] for r in rows)),
+        "executions_per_accepted": [float(epa.mean()), float(epa.std(ddof=1)) if len(epa) > 1 else 0.0],
+    }
+    for method in ("gpr", "lwr"):
+        if all(method in r for r in rows):
+            out[method] = {m: paired([r[method][m][0] for r in rows], [r[method][m][1] for r in rows])
+                           for m in METRICS}
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", type=Path, required=True, help="folder of the seed folders (created)")
+    ap.add_argument("--seeds", type=int, nargs="*", default=[0, 1, 2, 3, 4])
+    ap.add_argument("--add", type=int, default=40, help="new movements per seed (the paper: 40)")
+    ap.add_argument("--quick", action="store_true", help="fewer test queries")
+    ap.add_argument("--workers", type=int, default=1)
+    ap.add_argument("--collect", action="store_true", help="run nothing; report the finished seed folders")
+    ap.add_argument("--json", type=Path, default=None, help="also write the report here")
+    args = ap.parse_args(argv)
+
+    from kinpractice.cli import main as cli
+
+    args.out.mkdir(parents=True, exist_ok=True)
+    if not args.collect:
+        for seed in args.seeds:
+            cmd = ["reproduce", "pouring", "--seed", str(seed), "--add", str(args.add), "--workers", str(args.workers),
+                   "--out", str(args.out / f"seed-{seed}")] + (["--quick"] if args.quick else [])
+            code = cli(cmd)
+            if code:
+                return code
+    rows = []
+    for path in sorted(args.out.glob("seed-*/summary.json"), key=lambda p: int(p.parent.name.split("-")[1])):
+        rows.append(seed_row(json.loads(path.read_text())))
+    if not rows:
+        print(f"no finished seed folder under {args.out}", file=sys.stderr)
+        return 2
+    report = {"scenario": "pouring_seeds", "command": "kinpractice reproduce pouring --seed S --add N --workers W",
+              "add": args.add, "quick": args.quick, "runs": rows, "over_seeds": aggregate(rows)}
+    text = json.dumps(report, indent=1)
+    if args.json is not None:
+        args.json.write_text(text + "\n")
+    print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
