@@ -23,6 +23,7 @@ always runs the current controller):
 
 from __future__ import annotations
 
+import gc
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -416,22 +417,32 @@ class Arm:
         # Bound once: the client's attribute access builds a new partial each time (~2 us, 3 per step).
         set_motors, get_states, step = c.setJointMotorControlArray, c.getJointStates, self.world.step
         position_control = c.POSITION_CONTROL
-        for k in range(n):
-            set_motors(
-                body, joints, position_control,
-                targetPositions=targets_q[k], targetVelocities=targets_qd[k],
-                forces=forces, positionGains=kp, velocityGains=kd,
-            )
-            step()
-            states = get_states(body, joints)
-            qs[k] = [s[0] for s in states]
-            qds[k] = [s[1] for s in states]
-            if (on_step is not None and on_step((k + 1) * dt)) or (
-                on_step_state is not None and on_step_state((k + 1) * dt, qs[k], qds[k])
-            ):
-                stopped = True
-                done = k + 1
-                break
+        # The loop allocates only short-lived tuples that reference counting frees; the cyclic
+        # collector's passes over the whole heap, every few hundred steps, are pure overhead here.
+        gc_was_enabled = gc.isenabled()
+        gc.disable()
+        try:
+            for k in range(n):
+                set_motors(
+                    body, joints, position_control,
+                    targetPositions=targets_q[k], targetVelocities=targets_qd[k],
+                    forces=forces, positionGains=kp, velocityGains=kd,
+                )
+                step()
+                # One transposition of the (7, 4) state tuples gives the angle and velocity rows.
+                columns = zip(*get_states(body, joints))
+                q_now, qd_now = qs[k], qds[k]
+                q_now[:] = next(columns)
+                qd_now[:] = next(columns)
+                if (on_step is not None and on_step((k + 1) * dt)) or (
+                    on_step_state is not None and on_step_state((k + 1) * dt, q_now, qd_now)
+                ):
+                    stopped = True
+                    done = k + 1
+                    break
+        finally:
+            if gc_was_enabled:
+                gc.enable()
         ts = np.arange(1, done + 1) * dt
         return TrackResult(ts, qs_des[:done], qds_des[:done], qs[:done], qds[:done], stopped)
 
