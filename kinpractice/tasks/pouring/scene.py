@@ -24,6 +24,7 @@ The sensors (scale constraint force, wrist force) never read these counts.
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from dataclasses import dataclass
 
@@ -45,6 +46,11 @@ from kinpractice.tasks.pouring.liquid import (
 p = import_pybullet()
 
 DEFAULT_TIME_STEP_S = 1.0 / 240.0
+
+#: Particle states the classification reads back from the simulator (indexed by state).
+_LIVE_STATE = np.zeros(len(pt.STATE_NAMES), dtype=bool)
+_LIVE_STATE[[pt.BOTTLE, pt.FLIGHT, pt.GLASS]] = True
+_GLASS_MOVED_RAD = math.radians(3.0)
 
 
 def configure_client(client: int, time_step_s: float = DEFAULT_TIME_STEP_S, solver_iterations: int = 10) -> None:
@@ -447,8 +453,7 @@ class PouringPhysics:
                 self._unfreeze_all()
         # Particles are released in index order: only the first n_released ever left PARKED.
         n = pool.n_released
-        state = pool.state[:n]
-        live = np.flatnonzero(((state == pt.FLIGHT) | (state == pt.GLASS) | (state == pt.BOTTLE)) & ~pool.static[:n])
+        live = np.flatnonzero(_LIVE_STATE[pool.state[:n]] & ~pool.static[:n])
         if len(live) == 0:
             return
         if glass_pose is None:
@@ -457,47 +462,51 @@ class PouringPhysics:
         grot = np.asarray(p.getMatrixFromQuaternion(gorn), dtype=float).reshape(3, 3)
         pos = pool.positions(live)
         in_glass = glass_contents_mask(pos, gpos, grot, self.glass_shape)
-        new = np.full(len(live), pt.FLIGHT, dtype=np.int8)
+        new = np.where(in_glass, np.int8(pt.GLASS), np.int8(pt.FLIGHT))
         if self.mode == "particles":
-            new[self._inside_bottle(pos)] = pt.BOTTLE
-        new[in_glass] = pt.GLASS
+            new[self._inside_bottle(pos) & ~in_glass] = pt.BOTTLE
         pool.state[live] = new
-        is_moving = (new == pt.FLIGHT) | (new == pt.GLASS)
-        moving = live[is_moving]
-        if len(moving) == 0:
-            return
-        new_moving = new[is_moving]
-        glass_moving = new_moving == pt.GLASS
+        if self.mode == "particles":
+            is_moving = new != pt.BOTTLE
+            moving = live[is_moving]
+            if len(moving) == 0:
+                return
+            glass_moving = in_glass[is_moving]
+            moving_pos = pos[is_moving]
+        else:
+            # Reduced mode has no particle in the bottle: every live particle is moving.
+            moving, glass_moving, moving_pos = live, in_glass, pos
         resting = pool.speeds(moving) < np.where(glass_moving, self.settle_speed_m_s, 0.02)
         # Rest clocks: reset while moving, started when a particle first comes to rest.
         since = pool.rest_since_s[moving]
         since[~resting] = np.inf
-        since[resting & ~np.isfinite(since)] = self.time_s
+        since[resting & (since == np.inf)] = self.time_s
         pool.rest_since_s[moving] = since
         rest_time = self.time_s - since
         if self.freeze_settled:
-            for i in moving[glass_moving & (rest_time >= self.settle_time_s)]:
-                self._freeze_in_glass(int(i), gpos, gorn)
-        is_flying = new_moving == pt.FLIGHT
+            for i in moving[glass_moving & (rest_time >= self.settle_time_s)].tolist():
+                self._freeze_in_glass(i, gpos, gorn)
+        is_flying = ~glass_moving
         if not is_flying.any():
             return
         flying = moving[is_flying]
+        flying_pos = moving_pos[is_flying]
         touched = set()
         on_pan = set()
+        index_of, pan = pool.index_of, self.scale.pan
         for g in self.ground_bodies:
             for c in p.getContactPoints(bodyA=g, physicsClientId=self.client):
-                i = pool.index_of(c[2])
+                i = index_of(c[2])
                 if i is not None:
                     touched.add(i)
-                    if g == self.scale.pan:
+                    if g == pan:
                         on_pan.add(i)
-        flying_pos = pos[new == pt.FLIGHT]
         spill = (rest_time[is_flying] >= self.rest_spill_s) | (flying_pos[:, 2] < -0.5)
         if touched:
-            spill |= np.array([int(i) in touched for i in flying], dtype=bool)
-        for i, at in zip(flying[spill], flying_pos[spill]):
-            pool.spill(int(i))
-            if int(i) in on_pan or self._rests_on_pan(at):
+            spill |= np.fromiter((i in touched for i in flying.tolist()), dtype=bool, count=len(flying))
+        for i, at in zip(flying[spill].tolist(), flying_pos[spill]):
+            pool.spill(i)
+            if i in on_pan or self._rests_on_pan(at):
                 self.spilled_on_pan_units += 1
 
     def _rests_on_pan(self, position_m) -> bool:
@@ -508,11 +517,12 @@ class PouringPhysics:
         return bool(radial <= self.scale.shape.pan_radius_m and -0.001 <= height <= 2.0 * self.pool.radius_m + 0.001)
 
     def _glass_moved(self, gpos, gorn) -> bool:
+        # Python floats: this runs at every classification once liquid is frozen in the glass.
         pos0, orn0 = self._glass_rest_pose
-        shift = np.linalg.norm(np.subtract(gpos, pos0))
-        dot = abs(float(np.dot(gorn, orn0)))
-        angle = 2.0 * np.arccos(min(1.0, dot))
-        return shift > 0.003 or angle > np.radians(3.0)
+        shift = math.sqrt(sum((a - b) * (a - b) for a, b in zip(gpos, pos0)))
+        dot = abs(sum(a * b for a, b in zip(gorn, orn0)))
+        angle = 2.0 * math.acos(min(1.0, dot))
+        return shift > 0.003 or angle > _GLASS_MOVED_RAD
 
     def _set_glass_mass(self) -> None:
         n = int(np.count_nonzero(self.pool.static))
