@@ -77,8 +77,8 @@ class PouringScene:
         ideal model reads the simulator as it is.
     renderable : bool
         False for a scene no camera will look at (a learner's rollout): the
-        client's TinyRenderer plugin is unloaded before any body is created
-        and the particles get no visual shape. pybullet converts the shapes
+        client's TinyRenderer plugin is unloaded before any body is created,
+        and the particles and the arm get no visual shape. pybullet converts the shapes
         of every new body for that renderer, which made a particle cost
         0.26 ms of CPU to create instead of 0.02 ms and the scene 55 ms to
         build instead of 40 ms (measured); camera images of such a scene are
@@ -123,7 +123,7 @@ class PouringScene:
             self.scale = Scale(cid, (*self.glass_xy_m, config.table_top_z_m), ScaleShape())
             self.glass_body = create_glass(cid, self.glass_shape, self.scale.pan_top_xyz_m)
             self.q_home = np.array(_home_joint_angles(config))
-            self.arm = Arm(self.world, base_position_m=config.base_position_m, q_init=self.q_home)
+            self.arm = Arm(self.world, base_position_m=config.base_position_m, q_init=self.q_home, visuals=renderable)
             units = round(self.volume_l / config.unit_volume_l)
             self.bottle_body = create_bottle(cid, self.bottle_shape, units * config.unit_volume_l)
             # The body's base frame is its centre of mass (bottle.py); weld that point.
