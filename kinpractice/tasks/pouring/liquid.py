@@ -42,6 +42,7 @@ mass at run time), so the static wrist *force* is exact and the torque is not.
 
 from __future__ import annotations
 
+from bisect import bisect_right
 from dataclasses import dataclass, field
 from functools import lru_cache
 
@@ -156,11 +157,15 @@ class _Tables:
     theta_step: float = field(init=False)
     thetas_list: list = field(init=False)
     capacity_list: list = field(init=False)
+    levels_rows: list = field(init=False)
+    volumes_rows: list = field(init=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "theta_step", float(self.thetas[1] - self.thetas[0]))
         object.__setattr__(self, "thetas_list", self.thetas.tolist())
         object.__setattr__(self, "capacity_list", self.capacity.tolist())
+        object.__setattr__(self, "levels_rows", self.levels.tolist())
+        object.__setattr__(self, "volumes_rows", self.volumes.tolist())
 
     def __deepcopy__(self, memo):
         # Read-only lookup tables: copies of a ReducedLiquid (forward models) share them.
@@ -214,9 +219,35 @@ def free_surface_level_m(shape: BottleShape, theta: float, volume_l: float) -> f
 def _level_m(t: _Tables, theta: float, volume_l: float) -> float:
     i, a = _row_blend(t, theta)
     v = volume_l * M3_PER_L
-    s0 = np.interp(v, t.volumes[i], t.levels[i])
-    s1 = np.interp(v, t.volumes[i + 1], t.levels[i + 1])
+    s0 = _interp(v, t.volumes_rows[i], t.levels_rows[i])
+    s1 = _interp(v, t.volumes_rows[i + 1], t.levels_rows[i + 1])
     return float((1 - a) * s0 + a * s1)
+
+
+def _interp(x: float, xp: list, fp: list) -> float:
+    """``numpy.interp(x, xp, fp)`` for one float and nondecreasing Python lists, to the bit.
+
+    The same cases in the same order as numpy's compiled loop (nan, below,
+    above or at the last knot, on a knot, else the slope form with its nan
+    fallbacks), without the array conversions that made it the costliest
+    call of a flowing step.
+    """
+    if x != x:
+        return x
+    j = bisect_right(xp, x) - 1
+    if j < 0:
+        return fp[0]
+    if j >= len(xp) - 1:
+        return fp[-1]
+    if xp[j] == x:
+        return fp[j]
+    slope = (fp[j + 1] - fp[j]) / (xp[j + 1] - xp[j])
+    y = slope * (x - xp[j]) + fp[j]
+    if y != y:
+        y = slope * (x - xp[j + 1]) + fp[j + 1]
+        if y != y and fp[j] == fp[j + 1]:
+            y = fp[j]
+    return y
 
 
 _MOUTH_QUAD = 48

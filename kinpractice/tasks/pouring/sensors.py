@@ -52,6 +52,8 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from kinpractice.tasks.pouring.liquid import GRAVITY_M_S2
+
 __all__ = ["SensorModel", "TrialVariation", "ScaleDisplay", "WristForceReader", "resolve_sensor_model",
            "SENSOR_MODELS"]
 
@@ -203,6 +205,7 @@ class ScaleDisplay:
         self._alpha = 1.0 if tc == 0 else 1.0 - math.exp(-time_step_s / tc)
         self._y: float | None = None
         self._extra = extra_load_kg if (extra_load_kg is not None and model.scale_weighs_pan_spill) else None
+        self._pan_mass_kg = scale.shape.pan_mass_kg
         self.tare_kg = 0.0
 
     def _load_kg(self, gross_kg: float) -> float:
@@ -210,9 +213,7 @@ class ScaleDisplay:
 
     def sample(self) -> None:
         """Advance the display by one physics step."""
-        from kinpractice.tasks.pouring.liquid import GRAVITY_M_S2
-
-        x = self._load_kg(self.scale._samples[-1] / GRAVITY_M_S2 - self.scale.shape.pan_mass_kg)
+        x = self._load_kg(self.scale._samples[-1] / GRAVITY_M_S2 - self._pan_mass_kg)
         self._y = x if self._y is None else self._y + self._alpha * (x - self._y)
 
     def _settled_kg(self) -> float:
