@@ -11,8 +11,8 @@ PARKED (not yet used: asleep far away, colliding with nothing), BOTTLE
 (all-particle mode: inside the bottle), FLIGHT, GLASS (centre inside the
 glass's inner cylinder), SPILLED (touched the table, floor or scale outside the
 glass, stuck at rest outside the glass, or fell out of the scene). Spilled
-particles are frozen where they are (asleep, no collisions): they stay counted
-and drawn but cost nothing. Particles that came to rest in the glass may be
+particles are frozen where they are (asleep, no collisions, massless): they
+stay counted and drawn but cost nothing. Particles that came to rest in the glass may be
 made static (:meth:`ParticlePool.set_static`) with their mass moved into the
 glass body, so the scale still carries them (see ``PouringPhysics``).
 
@@ -186,9 +186,16 @@ class ParticlePool:
         return i
 
     def spill(self, i: int) -> None:
-        """Classify particle ``i`` as spilled for good and freeze it in place."""
+        """Classify particle ``i`` as spilled for good, freeze it in place and make it massless.
+
+        Bullet integrates every body that has a mass at every step, asleep and
+        colliding with nothing or not (about 900 instructions each, callgrind):
+        a pour that spills 300 particles made each step 30 % dearer. A spilled
+        particle's mass is the bookkeeping's (``spilled`` units).
+        """
         self.state[i] = SPILLED
         self._freeze(i)
+        p.changeDynamics(int(self.ids[i]), -1, mass=0.0, physicsClientId=self.client)
 
     def set_static(self, i: int, static: bool, ignore_body: int) -> None:
         """Make particle ``i`` static (mass 0) or dynamic again; a static one ignores ``ignore_body``.

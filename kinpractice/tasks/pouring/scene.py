@@ -556,7 +556,9 @@ class PouringPhysics:
         """Liquid mass from pybullet's own body masses.
 
         Bottle mass over empty + glass mass over empty (frozen particles) +
-        every released particle's mass (frozen ones have mass 0).
+        every released particle's mass (frozen ones have mass 0) + the spilled
+        particles, which are massless bodies (:meth:`ParticlePool.spill`) and
+        count by the bookkeeping, one unit each.
         """
         mass = p.getDynamicsInfo(self.glass_body, -1, physicsClientId=self.client)[0] - self.glass_empty_mass_kg
         if self.liquid is not None:
@@ -564,7 +566,7 @@ class PouringPhysics:
             mass -= self.bottle_shape.empty_mass_kg
         for i in range(self.pool.n_released):
             mass += p.getDynamicsInfo(int(self.pool.ids[i]), -1, physicsClientId=self.client)[0]
-        return mass
+        return mass + int(np.count_nonzero(self.pool.state == pt.SPILLED)) * self.pool.mass_kg
 
 
 @dataclass
