@@ -305,7 +305,10 @@ class World:
         self.ground_id = self._add_ground() if ground else None
 
     def _apply_settings(self) -> None:
-        self.client.resetSimulation()
+        # The GUI connection is shared and may hold a closed world's bodies; a fresh DIRECT
+        # client is empty already (its reset cost 4 ms of the 15 ms a world takes to open).
+        if self.gui:
+            self.client.resetSimulation()
         apply_settings(self.client_id, self.settings)
 
     def _add_ground(self) -> int:
