@@ -83,6 +83,10 @@ class _GuiState:
 
 _GUI = _GuiState()
 
+#: Emptied DIRECT clients of closed recycling worlds, per process id (a forked child connects its own).
+_RECYCLED: dict[int, list] = {}
+_MAX_RECYCLED = 2
+
 
 def set_default_gui(gui: bool, realtime: bool = False, width_px: int | None = None,
                     height_px: int | None = None) -> None:
@@ -261,6 +265,13 @@ class World:
         Engine parameters; defaults as in :class:`PhysicsSettings`.
     ground : bool
         Add a static ground plane at z = 0.
+    recycle : bool
+        A DIRECT world that nobody will draw: take the client of a closed
+        recycling world of this process, emptied, instead of connecting a new
+        one (connecting costs 14 ms, emptying 4 ms; a rollout on it gives the
+        same bits, tested), and leave this client, emptied, for the next one
+        when closed. Such a client may have had its renderer unloaded, so a
+        world that renders must not recycle. Ignored for a GUI world.
 
     Attributes
     ----------
@@ -273,11 +284,16 @@ class World:
         Body id of the ground plane.
     gui : bool
         Whether this world is shown in the GUI.
+    recycled : bool
+        Whether the client came from a closed recycling world.
     """
 
-    def __init__(self, gui: bool | None = None, settings: PhysicsSettings | None = None, ground: bool = True):
+    def __init__(self, gui: bool | None = None, settings: PhysicsSettings | None = None, ground: bool = True,
+                 recycle: bool = False):
         pybullet = import_pybullet()
         self.gui = _GUI.default if gui is None else bool(gui)
+        self.recycle = bool(recycle) and not self.gui
+        self.recycled = False
         if self.gui:
             if _GUI.in_use:
                 raise ValueError("another World holds the GUI; close it first (pybullet has one GUI per process)")
@@ -286,6 +302,10 @@ class World:
             # Drawing every body as it is created makes building a scene in the GUI
             # several times slower; rendering resumes at the first step.
             self.client.configureDebugVisualizer(self.client.COV_ENABLE_RENDERING, 0)
+        elif self.recycle and _RECYCLED.get(os.getpid()):
+            # Emptied when its world closed (resetSimulation): as good as a new connection.
+            self.client = _RECYCLED[os.getpid()].pop()
+            self.recycled = True
         else:
             with c_stdout_silenced():
                 from pybullet_utils import bullet_client
@@ -406,6 +426,19 @@ class World:
             except Exception:  # the window was closed by the user
                 close_gui()
             _GUI.in_use = False
+        elif not self._closed and self.recycle:
+            self._closed = True
+            try:
+                self.client.resetSimulation()
+            except Exception:  # the client is gone: nothing to keep
+                return
+            self._step_simulation = None
+            spare = _RECYCLED.setdefault(os.getpid(), [])
+            if len(spare) < _MAX_RECYCLED:
+                spare.append(self.client)
+            else:
+                self.client.disconnect()
+                self.client._client = -1
         elif not self._closed:
             self._closed = True
             try:

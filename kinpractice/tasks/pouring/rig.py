@@ -110,13 +110,16 @@ class PouringScene:
         self.volume_l = min(float(volume_l) + v.volume_offset_l, BottleShape().capacity_l)
         self.bottle_shape = BottleShape()
         self.glass_shape = GlassShape()
+        # A scene no camera looks at recycles the client of the last such scene (World(recycle=...)).
         self.world = World(gui=gui, settings=PhysicsSettings(timestep_s=config.timestep_s,
-                                                    solver_iterations=config.solver_iterations), ground=False)
+                                                    solver_iterations=config.solver_iterations), ground=False,
+                           recycle=not renderable)
         # A scene shown in the GUI is always drawn, liquid included.
         renderable = renderable or self.world.gui
         try:
             cid = self.world.client_id
-            if not renderable:
+            if not renderable and not self.world.recycled:
+                # A recycled client comes from a scene like this one: its renderer is gone already.
                 _unload_renderer(cid)
             floor, table = add_floor_and_table(cid, config.table_center_xy_m, config.table_half_xy_m,
                                                config.table_top_z_m)
