@@ -22,6 +22,7 @@ display (``DISPLAY`` unset or the X server unreachable) the GUI raises
 
 from __future__ import annotations
 
+import atexit
 import ctypes
 import ctypes.util
 import logging
@@ -86,6 +87,20 @@ _GUI = _GuiState()
 #: Emptied DIRECT clients of closed recycling worlds, per process id (a forked child connects its own).
 _RECYCLED: dict[int, list] = {}
 _MAX_RECYCLED = 2
+
+
+def _disconnect_recycled() -> None:
+    """Disconnect this process's recycled clients before the interpreter tears pybullet down.
+
+    Left to ``BulletClient.__del__`` at exit they would fail noisily (pybullet's
+    exception class is gone by then).
+    """
+    for client in _RECYCLED.pop(os.getpid(), []):
+        try:
+            client.disconnect()
+        except Exception:  # already gone
+            pass
+        client._client = -1
 
 
 def set_default_gui(gui: bool, realtime: bool = False, width_px: int | None = None,
@@ -433,6 +448,8 @@ class World:
             except Exception:  # the client is gone: nothing to keep
                 return
             self._step_simulation = None
+            if not _RECYCLED:
+                atexit.register(_disconnect_recycled)
             spare = _RECYCLED.setdefault(os.getpid(), [])
             if len(spare) < _MAX_RECYCLED:
                 spare.append(self.client)
