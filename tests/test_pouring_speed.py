@@ -1,6 +1,8 @@
-"""What the rollout's speed-ups rest on: lookups that give numpy's bits, a recycled client that gives a new one's.
+"""What the rollout's speed-ups rest on: contacts that cannot happen, lookups that give numpy's bits.
 
-The pouring rollout interpolates the liquid's level table with Python floats
+The pouring rollout drops the floor's collision pairs with the arm's links
+(:func:`kinpractice.tasks.pouring.rig._never_collide_with_floor`) and
+interpolates the liquid's level table with Python floats
 (:func:`kinpractice.tasks.pouring.liquid._interp`), and a rollout's scene
 takes the emptied client of the last one (``World(recycle=True)``); each is
 only right if the statement tested here holds.
@@ -12,7 +14,29 @@ import os
 
 import numpy as np
 
+from kinpractice.sim import Arm, World
 from kinpractice.tasks.pouring import liquid as lq
+from kinpractice.tasks.pouring.config import PouringConfig
+
+
+def test_no_arm_link_can_come_near_the_floor():
+    config = PouringConfig()
+    rng = np.random.default_rng(0)
+    with World(ground=False) as world:
+        arm = Arm(world, base_position_m=config.base_position_m, visuals=False)
+        c = world.client
+        links = range(-1, c.getNumJoints(arm.body_id))
+        lowest = np.inf
+        # Random joint angles over the whole URDF box, plus its corners' worst case per joint (limits).
+        samples = [rng.uniform(arm.lower, arm.upper) for _ in range(400)]
+        samples += [np.where(rng.random(7) < 0.5, arm.lower, arm.upper) for _ in range(100)]
+        for q in samples:
+            for j, a in zip(arm.joint_indices, q):
+                c.resetJointState(arm.body_id, j, float(a))
+            lowest = min(lowest, min(c.getAABB(arm.body_id, link)[0][2] for link in links))
+    # The shoulder is at 1.05 m and the arm reaches about 0.55 m down: the floor (z = 0) is out of reach
+    # with a wide margin (the table top, 0.75 m, is the lowest thing it can touch).
+    assert lowest > 0.3, f"an arm link came down to z = {lowest:.3f} m"
 
 
 def test_level_interpolation_gives_numpy_interp_bits():

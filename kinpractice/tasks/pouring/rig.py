@@ -51,6 +51,22 @@ def _unload_renderer(client: int) -> None:
         pybullet.unloadPlugin(plugin, physicsClientId=client)
 
 
+def _never_collide_with_floor(client: int, floor: int, arm_body: int) -> None:
+    """Drop the floor plane's collision pairs with every link of the arm.
+
+    The floor's bounding box is infinite, so Bullet kept a pair for each of
+    the arm's 17 links and tested its convex hull against the plane at every
+    step: about 6 % of a rollout's stepping (callgrind), for contacts that
+    cannot occur (the shoulder is at 1.05 m; over random joint angles within
+    the limits no link's box comes below 0.5 m; ``tests/test_pouring_speed.py``).
+    """
+    from kinpractice.sim._silence import import_pybullet
+
+    pybullet = import_pybullet()
+    for link in range(-1, pybullet.getNumJoints(arm_body, physicsClientId=client)):
+        pybullet.setCollisionFilterPair(floor, arm_body, -1, link, 0, physicsClientId=client)
+
+
 def _home_lip(config: PouringConfig, shape) -> np.ndarray:
     """Lip position with the bottle upright at home: flange position minus grasp height plus the lip offset."""
     from kinpractice.tasks.pouring.teacher import bottle_rotation
@@ -127,6 +143,7 @@ class PouringScene:
             self.glass_body = create_glass(cid, self.glass_shape, self.scale.pan_top_xyz_m)
             self.q_home = np.array(_home_joint_angles(config))
             self.arm = Arm(self.world, base_position_m=config.base_position_m, q_init=self.q_home, visuals=renderable)
+            _never_collide_with_floor(cid, floor, self.arm.body_id)
             units = round(self.volume_l / config.unit_volume_l)
             self.bottle_body = create_bottle(cid, self.bottle_shape, units * config.unit_volume_l)
             # The body's base frame is its centre of mass (bottle.py); weld that point.
