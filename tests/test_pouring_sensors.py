@@ -158,13 +158,15 @@ def test_ideal_task_gives_the_readings_of_the_model_free_simulator():
     """With ``sensors="ideal"`` nothing is drawn and nothing is added: the numbers the task gave
     before the sensor models existed come out again (measured on that code: R = 0.9799387043540304,
     scale 0.20400197854265312 l, F/T 0.20401225912919393 l at this query and seed, with a 6 cm pan;
-    the pan narrowed to the glass's foot moves them by 1e-11, the pinned values below)."""
+    the pan narrowed to the glass's foot moves them by 1e-11; the solver's iterations cut from 50 to
+    20 (``PouringConfig.solver_iterations``) move R by +5.1e-5 and the F/T reading by -1.2e-4 l,
+    the scale's by 5e-15 l: the pinned values below)."""
     from kinpractice.tasks.pouring.task import fit_demonstration
 
     task = PouringTask(sensors="ideal")
     q = np.array([0.38, 0.10, 0.3])
     dmp = fit_demonstration(task.demonstrate(q, seed=0))
     out = task.execute(dmp, q, seed=0)
-    assert out.reward == pytest.approx(0.9799387043660357, abs=1e-12)
-    assert out.measurements["glass_l"] == pytest.approx(0.20400197854265634, abs=1e-12)
-    assert out.measurements["poured_l"] == pytest.approx(0.20401225912679288, abs=1e-12)
+    assert out.reward == pytest.approx(0.979990107286734, abs=1e-12)
+    assert out.measurements["glass_l"] == pytest.approx(0.20400197854265323, abs=1e-12)
+    assert out.measurements["poured_l"] == pytest.approx(0.20389218036121184, abs=1e-12)
