@@ -44,8 +44,10 @@ class PouringConfig:
     #: Constraint-solver iterations per step. The arm's motor, weld and contact rows take about 1 %
     #: of a rollout's stepping per iteration (callgrind); 50 -> 20 made rollouts ~30 % cheaper to step
     #: and moved, over the 8 corners x 3 rollout seeds, the glass reading by at most one 2 ml unit
-    #: (5 of 24, mean +0.4 ml), R by -0.0016 on average (seed-to-seed std 0.012), the max tracking
-    #: error by +0.5 mrad, and the ideal wrist F/T's error on the poured volume from 0.07 to 0.26 ml.
+    #: (5 of 24, mean +0.4 ml; with ideal sensors 8 of 16 poured one unit more, mean +1 ml), R by
+    #: -0.0016 on average (seed-to-seed std 0.012; ideal sensors -0.005), the max tracking error by
+    #: +0.5 mrad, and the ideal wrist F/T's error on the poured volume from 0.07 to 0.26 ml
+    #: (``benchmarks/pouring_solver_iterations.py``).
     solver_iterations: int = 20
     hand_stiffness_n_m: float = 1500.0
     hand_damping_ns_m: float = 80.0
