@@ -11,7 +11,7 @@ and its 95 % t-interval over the seeds.
 Usage::
 
     python scenarios/pouring_seeds.py --out runs --seeds 0 1 2 3 4 --add 40 --workers 1
-    python scenarios/pouring_seeds.py --out runs --collect     # only read the finished seeds
+    python scenarios/pouring_seeds.py --out runs --collect --plot seeds.png   # only read the finished seeds
 """
 
 from __future__ import annotations
@@ -76,6 +76,43 @@ def aggregate(rows: list[dict]) -> dict:
     return out
 
 
+def plot(rows: list[dict], path: Path) -> None:
+    """Per seed: GPR's and LWR's fill error and spill (truth) before and after, and executions per accepted movement."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(11, 3.6), layout="constrained")
+    axes = fig.subplots(1, 3)
+    seeds = [r["seed"] for r in rows]
+    x = np.arange(len(rows))
+    for ax, metric, title in ((axes[0], "fill_error_l_true", "fill error |0.2 l - glass|"),
+                              (axes[1], "spill_l_true", "spill")):
+        for j, (method, colour) in enumerate((("gpr", "tab:blue"), ("lwr", "tab:orange"))):
+            if not all(method in r for r in rows):
+                continue
+            before = [r[method][metric][0] for r in rows]
+            after = [r[method][metric][1] for r in rows]
+            off = (j - 0.5) * 0.38
+            ax.bar(x + off, before, 0.36, color=colour, alpha=0.3, label=f"{method.upper()} before")
+            ax.bar(x + off, after, 0.18, color=colour, label=f"{method.upper()} after")
+        ax.axhline({"fill_error_l_true": 0.02, "spill_l_true": 0.005}[metric], color="k", ls=":", lw=1,
+                   label="target after")
+        ax.set_xticks(x, [str(s) for s in seeds])
+        ax.set_xlabel("seed")
+        ax.set_ylabel("litres (simulator's truth)")
+        ax.set_title(title)
+    axes[0].legend(fontsize=7)
+    epa = [r["executions_per_accepted"] for r in rows]
+    axes[2].bar(x, epa, 0.5, color="tab:green")
+    for xi, r in zip(x, rows):
+        axes[2].text(xi, r["executions_per_accepted"], f"{r['accepted']}/{r['design_points']}", ha="center",
+                     va="bottom", fontsize=8)
+    axes[2].axhline(6, color="k", ls=":", lw=1)
+    axes[2].set_xticks(x, [str(s) for s in seeds])
+    axes[2].set_xlabel("seed (accepted / design points)")
+    axes[2].set_title("executions per accepted movement")
+    fig.savefig(path, dpi=110)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, required=True, help="folder of the seed folders (created)")
@@ -85,6 +122,7 @@ def main(argv=None) -> int:
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--collect", action="store_true", help="run nothing; report the finished seed folders")
     ap.add_argument("--json", type=Path, default=None, help="also write the report here")
+    ap.add_argument("--plot", type=Path, default=None, help="also draw the seeds' results into this PNG")
     args = ap.parse_args(argv)
 
     from kinpractice.cli import main as cli
@@ -108,6 +146,8 @@ def main(argv=None) -> int:
     text = json.dumps(report, indent=1)
     if args.json is not None:
         args.json.write_text(text + "\n")
+    if args.plot is not None:
+        plot(rows, args.plot)
     print(text)
     return 0
 
