@@ -1,23 +1,24 @@
 """Does a code change keep PouringTask's rollouts bit for bit? Record on the old code, compare on the new.
 
-``record OUT.pkl`` fits the teacher's demonstration at three queries (a
+``record OUT.npz`` fits the teacher's demonstration at three queries (a
 1.0 l corner, a 0.3 l corner, the centre at 0.65 l) and an over-pouring
 variant of the first (forcing weights x 1.3, spills most of the bottle), then
 executes them at rollout seeds 0 and 7 and demonstrates once more (the
-teacher's compliant mode); it pickles the movements and every outcome
+teacher's compliant mode); it stores the movements and every outcome
 (reward, failure, measurements, trajectory arrays, the demonstration's
-recording). ``compare REF.pkl`` runs the same movements on the code at hand
+recording) as named arrays in a NumPy ``.npz`` (no pickles: loading it runs
+no code). ``compare REF.npz`` runs the same movements on the code at hand
 and reports every outcome that is not identical to the bit, with the largest
 trajectory differences. Run ``record`` with the old code first (e.g.
-``PYTHONPATH=<old checkout> python benchmarks/pouring_bit_identity.py record ref.pkl``).
+``PYTHONPATH=<old checkout> python benchmarks/pouring_bit_identity.py record ref.npz``).
 
-Usage: python benchmarks/pouring_bit_identity.py {record,compare} FILE.pkl [--solver-iterations N]
+Usage: python benchmarks/pouring_bit_identity.py {record,compare} FILE.npz [--solver-iterations N]
 """
 
 from __future__ import annotations
 
 import argparse
-import pickle
+import json
 import time
 
 import numpy as np
@@ -71,6 +72,65 @@ def _same(a, b) -> bool:
     return a == b
 
 
+def _flatten(dmps, outcomes) -> dict:
+    """Named arrays of the movements and the outcomes (``np.savez`` without object arrays)."""
+    arrays = {}
+    for i, d in enumerate(dmps):
+        arrays[f"movement{i}/weights"], arrays[f"movement{i}/y0"] = np.asarray(d.weights), np.asarray(d.y0)
+        arrays[f"movement{i}/goal"], arrays[f"movement{i}/tau"] = np.asarray(d.goal), np.asarray(d.tau)
+        arrays[f"movement{i}/gains"] = np.array([d.alpha_z, d.beta_z, d.alpha_x])
+    for key, value in outcomes.items():
+        name = "demonstration" if key == "demonstration" else "case{}_{}_{}".format(*key)
+        if key == "demonstration":
+            recording, info = value
+            arrays.update({f"{name}/recording/{k}": v for k, v in recording.items()})
+            arrays[f"{name}/info"] = np.array(json.dumps(info, sort_keys=True, default=float))
+            continue
+        reward, failure, measurements, trajectory = value
+        arrays[f"{name}/reward"] = np.array(reward, dtype=float)
+        arrays[f"{name}/failure"] = np.array(json.dumps(failure))
+        arrays[f"{name}/measurements"] = np.array(json.dumps(measurements, sort_keys=True, default=float))
+        arrays.update({f"{name}/trajectory/{k}": v for k, v in trajectory.items()})
+    return arrays
+
+
+def _load(path):
+    """The movements and outcomes of :func:`_flatten`, read back from ``path``."""
+    from kinpractice.primitives import DMP
+
+    with np.load(path, allow_pickle=False) as z:
+        data = {k: z[k] for k in z.files}
+    dmps, i = [], 0
+    while f"movement{i}/weights" in data:
+        alpha_z, beta_z, alpha_x = (float(v) for v in data[f"movement{i}/gains"])
+        dmps.append(DMP(data[f"movement{i}/weights"], data[f"movement{i}/y0"], data[f"movement{i}/goal"],
+                        float(data[f"movement{i}/tau"]), alpha_z=alpha_z, beta_z=beta_z, alpha_x=alpha_x))
+        i += 1
+    outcomes = {}
+    for k in data:
+        if k.startswith("case") and k.endswith("/reward"):
+            name = k[: -len("/reward")]
+            key = tuple(int(v) for v in name[len("case"):].split("_"))
+            prefix = f"{name}/trajectory/"
+            outcomes[key] = (float(data[k]), json.loads(str(data[f"{name}/failure"])),
+                             json.loads(str(data[f"{name}/measurements"])),
+                             {t[len(prefix):]: data[t] for t in data if t.startswith(prefix)})
+    prefix = "demonstration/recording/"
+    outcomes["demonstration"] = ({t[len(prefix):]: data[t] for t in data if t.startswith(prefix)},
+                                 json.loads(str(data["demonstration/info"])))
+    return dmps, outcomes
+
+
+def _load_roundtrip(outcomes) -> dict:
+    """``outcomes`` as a file would give them back (JSON-typed measurements), to compare like with like."""
+    import io
+
+    buf = io.BytesIO()
+    np.savez(buf, **_flatten([], outcomes))
+    buf.seek(0)
+    return _load(buf)[1]
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("mode", choices=("record", "compare"))
@@ -81,14 +141,13 @@ def main() -> None:
     if args.mode == "record":
         dmps = _movements(task)
         with open(args.file, "wb") as f:
-            pickle.dump({"movements": dmps, "outcomes": _run(task, dmps)}, f)
+            np.savez(f, **_flatten(dmps, _run(task, dmps)))
         return
-    with open(args.file, "rb") as f:
-        ref = pickle.load(f)
-    new = _run(task, ref["movements"])
-    differ = [k for k in ref["outcomes"] if not _same(ref["outcomes"][k], new[k])]
+    movements, ref = _load(args.file)
+    new = _load_roundtrip(_run(task, movements))
+    differ = [k for k in ref if not _same(ref[k], new[k])]
     for k in differ:
-        old_case, new_case = ref["outcomes"][k], new[k]
+        old_case, new_case = ref[k], new[k]
         arrays = (old_case[0], new_case[0]) if k == "demonstration" else (old_case[3], new_case[3])
         worst = {name: float(np.max(np.abs(arrays[0][name] - arrays[1][name])))
                  for name in arrays[0] if arrays[0][name].shape == arrays[1][name].shape}
@@ -98,7 +157,7 @@ def main() -> None:
                      if m in old_case[2] and m in new_case[2]}
             readings = f"; reward {new_case[0] - old_case[0]:+.3g}, " + ", ".join(f"{m} {v:+.3g}" for m, v in moved.items())
         print(f"differs: {k}{readings}; largest trajectory differences {worst}")
-    print("BIT-IDENTICAL" if not differ else f"{len(differ)} of {len(ref['outcomes'])} outcomes differ")
+    print("BIT-IDENTICAL" if not differ else f"{len(differ)} of {len(ref)} outcomes differ")
 
 
 if __name__ == "__main__":
