@@ -57,9 +57,10 @@ def demo_db(tmp_path_factory) -> Path:
 def test_no_worker_outlives_practice(tmp_path, demo_db, signum):
     db = tmp_path / "demos.db"
     db.write_bytes(demo_db.read_bytes())
-    # Enough query points that the run is still going when the signal comes.
+    # Enough query points that the run is still going when the signal comes, also where most searches
+    # succeed at their first execution (40 points took 12 s on an idle machine).
     proc = subprocess.Popen(
-        [sys.executable, "-m", "kinpractice.cli", "practice", "reach3", "--db", str(db), "--add", "40",
+        [sys.executable, "-m", "kinpractice.cli", "practice", "reach3", "--db", str(db), "--add", "200",
          "--workers", "2", "--backend", "process", "--seed", "1"],
         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
     )
@@ -79,7 +80,7 @@ def test_no_worker_outlives_practice(tmp_path, demo_db, signum):
             proc.kill()
             proc.wait()
     if signum == signal.SIGINT:
-        assert proc.returncode == 130
+        assert proc.returncode == 130, err
         assert err.strip().splitlines()[-1] == "kinpractice practice: interrupted", err
     # The watcher polls every 0.25 s; the margin covers a machine busy with other processes.
     gone_by = time.monotonic() + 10
