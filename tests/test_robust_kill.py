@@ -63,6 +63,9 @@ def test_no_worker_outlives_practice(tmp_path, demo_db, signum):
         [sys.executable, "-m", "kinpractice.cli", "practice", "reach3", "--db", str(db), "--add", "200",
          "--workers", "2", "--backend", "process", "--seed", "1"],
         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+        # A shell without job control starts background commands with SIGINT ignored, and Python
+        # keeps an inherited SIG_IGN: give the child the default disposition, as a terminal would.
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     try:
         deadline = time.monotonic() + 120  # a loaded machine needs tens of seconds to start the pool
