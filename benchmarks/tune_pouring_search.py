@@ -7,7 +7,7 @@ For every tuning seed (>= 100, never an evaluation seed) the report folder of a 
 targets. At every target each candidate configuration runs one structured search from the same
 ``G``, with the same seed, budget, threshold and acceptance (the task's, the paper's order);
 candidates differ in the rollouts per epoch ``K`` and a factor on every exploration std (query,
-goal, duration). A search that is not accepted counts the whole budget.
+goal, duration, weights; ``bench_practice.scaled``). A search that is not accepted counts the whole budget.
 
 Reported per candidate: mean executions, successes, and the paired difference to the task's
 current configuration with a 95 % t-interval over the (seed, target) pairs.
@@ -27,11 +27,12 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
-from scipy import stats
+from bench_practice import scaled
 
 from kinpractice.experiments.pipeline import DATABASE_NAME, RUN
 from kinpractice.generalize import GPRGeneralizer
 from kinpractice.knowledge import KnowledgeBase
+from kinpractice.latent.paired import paired_difference
 from kinpractice.learn import dmp_from_movement, make_backend, rollout_seed, structured_search
 from kinpractice.tasks.pouring.spec import PouringSpec
 
@@ -83,10 +84,7 @@ def main(argv=None) -> int:
                                        [dmp_from_movement(mv) for mv in examples])
             for j, q in enumerate(targets):
                 for name, k, factor in CANDIDATES:
-                    cfg = replace(base, n_rollouts=k,
-                                  query_noise=np.asarray(base.query_noise, dtype=float) * factor,
-                                  goal_noise=np.asarray(base.goal_noise, dtype=float) * factor,
-                                  duration_noise=base.duration_noise * factor)
+                    cfg = scaled(replace(base, n_rollouts=k), factor)
                     res = structured_search(task, gen, q, config=cfg, seed=rollout_seed(seed, 7000 + j),
                                             backend=runner)
                     executions[name].append(res.executions if res.accepted else cfg.max_executions)
@@ -101,12 +99,11 @@ def main(argv=None) -> int:
            "acceptance": base.acceptance, "sensors": spec.sensors, "candidates": {}}
     for name, k, factor in CANDIDATES:
         x = np.array(executions[name], dtype=float)
-        d = x - ref
-        half = float(stats.t.ppf(0.975, len(d) - 1) * d.std(ddof=1) / np.sqrt(len(d))) if d.std() > 0 else 0.0
+        d = paired_difference(x, ref)
         out["candidates"][name] = {
             "n_rollouts": k, "exploration_factor": factor, "executions": x.tolist(),
             "mean": float(x.mean()), "std": float(x.std(ddof=1)), "accepted": accepted[name], "searches": len(x),
-            "minus_" + CANDIDATES[0][0]: {"mean": float(d.mean()), "ci95": [float(d.mean() - half), float(d.mean() + half)]},
+            "minus_" + CANDIDATES[0][0]: {"mean": d["mean"], "ci95": [d["ci_low"], d["ci_high"]]},
         }
     out["wall_time_s"] = round(time.perf_counter() - t0, 1)
     text = json.dumps(out, indent=1)

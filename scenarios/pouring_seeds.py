@@ -22,7 +22,8 @@ import sys
 from pathlib import Path
 
 import numpy as np
-from scipy import stats
+
+from kinpractice.latent.paired import paired_difference
 
 METRICS = ("fill_error_l", "spill_l", "fill_error_l_true", "spill_l_true")
 
@@ -51,13 +52,12 @@ def seed_row(summary: dict) -> dict:
 
 def paired(before, after) -> dict:
     b, a = np.asarray(before, dtype=float), np.asarray(after, dtype=float)
-    d = a - b
+    d = paired_difference(a, b)
     out = {"before": [float(b.mean()), float(b.std(ddof=1)) if len(b) > 1 else 0.0],
            "after": [float(a.mean()), float(a.std(ddof=1)) if len(a) > 1 else 0.0],
-           "difference": float(d.mean())}
-    if len(d) > 1:
-        half = float(stats.t.ppf(0.975, len(d) - 1) * d.std(ddof=1) / np.sqrt(len(d)))
-        out["ci95"] = [float(d.mean() - half), float(d.mean() + half)]
+           "difference": d["mean"]}
+    if len(a) > 1:
+        out["ci95"] = [d["ci_low"], d["ci_high"]]
     return out
 
 
