@@ -16,9 +16,16 @@ the recording and the replay's reward (:func:`~kinpractice.tasks.pouring.task.mo
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from kinpractice.teach.by_hand import GuiView
+
+#: Constraint-solver iterations of the scene taught by hand. The GUI's mouse pulls the compliant arm
+#: through a stiff picking constraint; at the rollouts' 20 iterations a quick drag made the wrist
+#: joint exceed three times its velocity limit in 3 of 6 runs of the GUI test, at 50 in none of 8.
+TEACHING_SOLVER_ITERATIONS = 50
 
 
 def pouring_view(glass_xy_m) -> GuiView:
@@ -52,7 +59,8 @@ class PouringTeachingScene:
         self.kb = kb
         self.seed = int(seed)
         self.view = pouring_view(self.query[:2])
-        self.scene = PouringScene(task.config, self.query[:2], self.query[2], self.seed, gui=gui)
+        config = replace(task.config, solver_iterations=max(task.config.solver_iterations, TEACHING_SOLVER_ITERATIONS))
+        self.scene = PouringScene(config, self.query[:2], self.query[2], self.seed, gui=gui)
         try:
             self.world, self.arm = self.scene.world, self.scene.arm
             self.scene.settle_and_tare()
