@@ -6,8 +6,8 @@ For every tuning seed (>= 100, never an evaluation seed) the report folder of a 
 ``--queries`` design points of that expansion (which those examples do not contain) are the
 targets. At every target each candidate configuration runs one structured search from the same
 ``G``, with the same seed, budget, threshold and acceptance (the task's, the paper's order);
-candidates differ in the rollouts per epoch ``K`` and a factor on every exploration std (query,
-goal, duration, weights; ``bench_practice.scaled``). A search that is not accepted counts the whole budget.
+candidates differ in the rollouts per epoch ``K``, PoWER's ``h``, the exploration's scaling by
+the GPR's predictive std, and a factor on every exploration std (query, goal, duration, weights; ``bench_practice.scaled``). A search that is not accepted counts the whole budget.
 
 Reported per candidate: mean executions, successes, and the paired difference to the task's
 current configuration with a 95 % t-interval over the (seed, target) pairs.
@@ -36,8 +36,21 @@ from kinpractice.latent.paired import paired_difference
 from kinpractice.learn import dmp_from_movement, make_backend, rollout_seed, structured_search
 from kinpractice.tasks.pouring.spec import PouringSpec
 
-#: (name, n_rollouts, exploration factor)
-CANDIDATES = (("K4", 4, 1.0), ("K3", 3, 1.0), ("K2", 2, 1.0), ("K3-half", 3, 0.5), ("K3-double", 3, 2.0))
+#: name: (overrides of the task's search configuration, factor on every exploration std); the first
+#: one chosen is the reference of the paired differences.
+CANDIDATES = {
+    "K4": ({"n_rollouts": 4}, 1.0),
+    "K3": ({"n_rollouts": 3}, 1.0),
+    "K2": ({"n_rollouts": 2}, 1.0),
+    "K3-half": ({"n_rollouts": 3}, 0.5),
+    "K3-double": ({"n_rollouts": 3}, 2.0),
+    "K4-h3": ({"n_rollouts": 4, "power_h": 3.0}, 1.0),
+    "K2-h3": ({"n_rollouts": 2, "power_h": 3.0}, 1.0),
+    "K2-double": ({"n_rollouts": 2}, 2.0),
+    "K4-unc": ({"n_rollouts": 4, "uncertainty_scaled": True}, 1.0),
+    "K2-unc": ({"n_rollouts": 2, "uncertainty_scaled": True}, 1.0),
+}
+DEFAULT_CANDIDATES = ("K4", "K3", "K2", "K3-half", "K3-double")
 
 
 def examples_and_targets(run_dir: Path, task_name: str, n_practised: int, n_queries: int):
@@ -67,14 +80,18 @@ def main(argv=None) -> int:
     ap.add_argument("--queries", type=int, default=12, help="design points after them used as targets")
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--out", type=Path, default=None, help="also write the JSON here")
+    ap.add_argument("--candidates", nargs="+", choices=sorted(CANDIDATES), default=list(DEFAULT_CANDIDATES),
+                    help="configurations to compare; the first is the reference (default: %(default)s)")
     args = ap.parse_args(argv)
+    chosen = {name: CANDIDATES[name] for name in args.candidates}
+    reference = args.candidates[0]
     spec = PouringSpec()
     task = spec.make_task()
     base = spec.search_config()
     t0 = time.perf_counter()
     runner = make_backend("process", args.workers)
-    executions = {name: [] for name, _, _ in CANDIDATES}
-    accepted = {name: 0 for name, _, _ in CANDIDATES}
+    executions = {name: [] for name in chosen}
+    accepted = {name: 0 for name in chosen}
     try:
         for run_dir in args.runs:
             seed, examples, targets = examples_and_targets(run_dir, task.name, args.practised, args.queries)
@@ -83,27 +100,27 @@ def main(argv=None) -> int:
             gen = GPRGeneralizer().fit(np.array([mv.query for mv in examples]),
                                        [dmp_from_movement(mv) for mv in examples])
             for j, q in enumerate(targets):
-                for name, k, factor in CANDIDATES:
-                    cfg = scaled(replace(base, n_rollouts=k), factor)
+                for name, (overrides, factor) in chosen.items():
+                    cfg = scaled(replace(base, **overrides), factor)
                     res = structured_search(task, gen, q, config=cfg, seed=rollout_seed(seed, 7000 + j),
                                             backend=runner)
                     executions[name].append(res.executions if res.accepted else cfg.max_executions)
                     accepted[name] += int(res.accepted)
-                print(f"seed {seed} target {j}: " + ", ".join(f"{n} {executions[n][-1]}" for n, _, _ in CANDIDATES),
+                print(f"seed {seed} target {j}: " + ", ".join(f"{n} {executions[n][-1]}" for n in chosen),
                       file=sys.stderr, flush=True)
     finally:
         runner.close()
-    ref = np.array(executions[CANDIDATES[0][0]], dtype=float)
+    ref = np.array(executions[reference], dtype=float)
     out = {"benchmark": "tune_pouring_search", "runs": [str(r) for r in args.runs], "practised": args.practised,
            "queries_per_run": args.queries, "budget": base.max_executions, "threshold": base.threshold,
            "acceptance": base.acceptance, "sensors": spec.sensors, "candidates": {}}
-    for name, k, factor in CANDIDATES:
+    for name, (overrides, factor) in chosen.items():
         x = np.array(executions[name], dtype=float)
         d = paired_difference(x, ref)
         out["candidates"][name] = {
-            "n_rollouts": k, "exploration_factor": factor, "executions": x.tolist(),
+            "overrides": overrides, "exploration_factor": factor, "executions": x.tolist(),
             "mean": float(x.mean()), "std": float(x.std(ddof=1)), "accepted": accepted[name], "searches": len(x),
-            "minus_" + CANDIDATES[0][0]: {"mean": d["mean"], "ci95": [d["ci_low"], d["ci_high"]]},
+            "minus_" + reference: {"mean": d["mean"], "ci95": [d["ci_low"], d["ci_high"]]},
         }
     out["wall_time_s"] = round(time.perf_counter() - t0, 1)
     text = json.dumps(out, indent=1)

@@ -440,3 +440,33 @@ def test_exponentiated_power_weights_need_fewer_executions_under_the_papers_acce
     # 31.6, 33.5 executions (6, 7, 3, 4 accepted); h = 10: 17.9, 18.5, 20.6, 24.0 (8, 8, 5, 8). Asserted
     # on seed 0 with room for numerical drift: at most 0.75 times the executions and no fewer accepted.
     assert sharp[0] <= 0.75 * plain[0] and sharp[1] >= plain[1]
+
+
+class UnreachableTask(ReachTask):
+    """Every execution scores 0: the hand never gets within a micrometre of the target."""
+
+    reward_range_m = 1e-6
+
+
+def test_search_without_any_reward_gives_up_after_the_stated_epochs(gpr):
+    q = BETWEEN[0]
+    cfg = StructuredSearchConfig(threshold=0.9, max_executions=40, n_rollouts=4, stop_without_reward=2)
+    res = structured_search(UnreachableTask(), gpr, q, config=cfg, seed=0, backend="serial")
+    assert not res.accepted
+    assert res.rewards == [0.0] * 11  # step 1, then two epochs of 4 rollouts and an evaluation
+    assert res.epochs == 2
+    spent = structured_search(UnreachableTask(), gpr, q, config=StructuredSearchConfig(threshold=0.9, max_executions=40),
+                              seed=0, backend="serial")
+    assert spent.executions == 40  # without the option the whole budget goes
+
+
+def test_search_with_some_reward_does_not_give_up(gpr):
+    cfg = StructuredSearchConfig(threshold=0.999, max_executions=21, stop_without_reward=1)
+    res = structured_search(TASK, gpr, BETWEEN[0], config=cfg, seed=0, backend="serial")
+    assert max(res.rewards) > 0.0
+    assert res.executions == 21
+
+
+def test_stop_without_reward_is_validated():
+    with pytest.raises(ValueError, match="stop_without_reward"):
+        StructuredSearchConfig(stop_without_reward=0).validate()

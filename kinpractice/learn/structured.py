@@ -4,7 +4,8 @@ Given a target query ``q`` and the generalization function ``G`` of eq. 1,
 the search looks for a DMP that solves the task at ``q``:
 
 1. ``M_0 = G(q)``; execute it; its reward initializes PoWER, its weights PI^2.
-2. Stop if ``R >= threshold`` or the execution budget is spent.
+2. Stop if ``R >= threshold`` or the execution budget is spent (or, with
+   ``stop_without_reward``, when no execution has scored above 0).
 3. ``K`` times: ``q'_k = q* + noise`` (PoWER sample, normalized query units),
    ``M_k = G(q'_k)`` plus exploration offsets on ``g`` and ``tau`` (PoWER) and
    on ``w`` (PI^2); execute; record ``R_k`` and the immediate costs.
@@ -184,6 +185,11 @@ class StructuredSearchConfig:
         smallest (LWR: nearest to a query in the database), so each search
         starts where ``G`` is best determined and the database grows
         outwards from what it knows.
+    stop_without_reward : int or None
+        Give up after this many epochs if no execution so far has scored above
+        0 (None: spend the whole budget). With every reward 0, PoWER's
+        importance weights are all 0 and its mean stays at the start, so every
+        further epoch draws from the same distribution that has failed so far.
     """
 
     threshold: float = 0.9
@@ -212,6 +218,7 @@ class StructuredSearchConfig:
     uncertainty_floor: float = 0.25
     uncertainty_cap: float = 2.0
     order: str = "sequence"
+    stop_without_reward: int | None = None
 
     def validate(self) -> None:
         if not (0.0 < self.threshold <= 1.0):
@@ -242,6 +249,9 @@ class StructuredSearchConfig:
             raise ValueError(f"uncertainty_cap must be a finite number >= 1, got {self.uncertainty_cap!r}")
         if self.order not in PRACTICE_ORDERS:
             raise ValueError(f"order must be one of {PRACTICE_ORDERS}, got {self.order!r}")
+        v = self.stop_without_reward
+        if v is not None and (int(v) != v or v < 1):
+            raise ValueError(f"stop_without_reward must be None or a positive number of epochs, got {v!r}")
         for name in ("jerk_tolerance", "max_reference_rms_rad"):
             v = getattr(self, name)
             if v is not None and not (np.isfinite(v) and v > 0):
@@ -684,6 +694,8 @@ def _search(task, gen, q_target, cfg, seed, runner, callback) -> SearchResult:
         # The evaluated movement is the one accepted, even if an exploratory rollout scored higher.
         if r_star >= cfg.threshold and accept(dmp_star, out_star, u_star, seed_star, r_star):
             return result(True, epoch)
+        if cfg.stop_without_reward is not None and epoch >= cfg.stop_without_reward and max(rewards) <= 0.0:
+            return result(False, epoch)
 
 
 def _notify(callback, epoch, rewards, best) -> None:

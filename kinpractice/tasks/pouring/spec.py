@@ -105,6 +105,11 @@ class PouringSpec(TaskSpec):
         as much as the query does, and PI^2's update of it does not follow PoWER's update of the
         query, so the evaluated movement of step 5 combined the two into a worse one.
 
+        A search whose first 11 executions (step 1 and two epochs) all score 0 gives up
+        (``stop_without_reward = 2``): a pour that misses the glass or spills more than 0.2 l
+        gives PoWER no weights to move by, and another 29 executions would draw from the same
+        distribution again.
+
         The rollouts per epoch and the exploration's size stay at the defaults (``K = 4``, query
         std 0.05): on the tuning seeds' databases (GPR from the demonstrations and the first 10
         movements each expansion accepted, 10 further design points each,
@@ -129,7 +134,7 @@ class PouringSpec(TaskSpec):
         from kinpractice.learn.structured import SEARCH_VARIANTS
 
         return StructuredSearchConfig(**{"threshold": 0.95, "max_executions": 40, **SEARCH_VARIANTS["informed"],
-                                         "weight_noise": 0.0, **overrides})
+                                         "weight_noise": 0.0, "stop_without_reward": 2, **overrides})
 
     def render(self, task, query, out, seed: int = 0, fps: float = 10.0, width: int = 640, height: int = 480):
         """The teacher's pour at ``query`` as a GIF; summary: frames, the scale's reading (litres), seconds."""
