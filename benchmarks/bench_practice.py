@@ -184,7 +184,8 @@ def tune(experiment, task, work, args, configs, backend) -> dict:
         seed = TUNE_SEED0 + j
         db = seed_database(experiment, task, work, seed, args.demos, backend)
         with KnowledgeBase(db, readonly=True) as kb:
-            gen, _ = fit_on_sources(args.method, kb, task.name, ("demonstration",))
+            gen, _ = fit_on_sources(args.method, kb, task.name, ("demonstration",),
+                                    experiment.generalizer_options(args.method))
             qs = design_queries(task.query_space, args.tune_queries, kb.queries(task.name), TUNE_DESIGN_OFFSET + seed,
                                 min_distance=0.1)
         tuning.append((seed, gen, qs))
@@ -227,7 +228,7 @@ def one_seed(experiment, work: Path, seed: int, args, cfg, configs, factors, bac
     t0 = time.perf_counter()
     db = seed_database(experiment, task, work, seed, args.demos, backend)
     with KnowledgeBase(db) as kb:
-        gen0, _ = fit_on_sources(args.method, kb, task.name, ("demonstration",))
+        gen0, _ = fit_on_sources(args.method, kb, task.name, ("demonstration",), experiment.generalizer_options(args.method))
         design = planned_design(task, kb, args.add, seed, run="bench")
         test_queries = experiment.test_queries(task, kb.queries(task.name, "demonstration"), quick=args.quick,
                                                avoid=design)
@@ -239,7 +240,7 @@ def one_seed(experiment, work: Path, seed: int, args, cfg, configs, factors, bac
             expansion = practice(experiment, task, kb, args.add, method=args.method, config=cfg, seed=seed,
                                  backend=backend, run="bench", progress=False)
         t2 = time.perf_counter()
-        gen1, ids = fit_on_sources(args.method, kb, task.name)
+        gen1, ids = fit_on_sources(args.method, kb, task.name, options=experiment.generalizer_options(args.method))
         after = evaluate_generalization(task, gen1, test_queries, metrics=experiment.metrics, seed=seed,
                                         backend=backend) if expansion is not None else before
         learned = [mv for mv in kb.movements(task.name, "practice", with_trajectory=False)]

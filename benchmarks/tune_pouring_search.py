@@ -97,7 +97,7 @@ def main(argv=None) -> int:
             seed, examples, targets = examples_and_targets(run_dir, task.name, args.practised, args.queries)
             if seed < 100:
                 raise SystemExit(f"{run_dir} is a run of seed {seed}; tune on seeds >= 100 only")
-            gen = GPRGeneralizer().fit(np.array([mv.query for mv in examples]),
+            gen = GPRGeneralizer(**spec.generalizer_options("gpr")).fit(np.array([mv.query for mv in examples]),
                                        [dmp_from_movement(mv) for mv in examples])
             for j, q in enumerate(targets):
                 for name, (overrides, factor) in chosen.items():

@@ -47,7 +47,8 @@ def run(args: argparse.Namespace) -> int:
     if args.queries is not None:
         queries = load_queries_file(args.queries, task.query_space, check=getattr(task, "check_query", None))
     with KnowledgeBase(args.db, readonly=True) as kb:
-        generalizer = fit_generalizer(make_generalizer(args.method), kb, task.name)
+        generalizer = fit_generalizer(make_generalizer(args.method, experiment.generalizer_options(args.method)), kb,
+                                      task.name)
         n_examples = int(generalizer.queries_.shape[0])
         if queries is None:
             # Away from every movement the generalizer was fitted to (demonstrated and practised).

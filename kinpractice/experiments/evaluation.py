@@ -26,14 +26,22 @@ GENERALIZERS = ("gpr", "lwr")
 EVALUATION_SEED_KEY = 1 << 20
 
 
-def make_generalizer(method: str):
-    """A fresh generalizer by name: 'gpr' (Forte et al. 2012, the paper's) or 'lwr' (Ude et al. 2010)."""
+def make_generalizer(method: str, options: dict | None = None):
+    """A fresh generalizer by name: 'gpr' (Forte et al. 2012, the paper's) or 'lwr' (Ude et al. 2010).
+
+    ``options`` are keyword arguments of its constructor (a task's
+    :meth:`~kinpractice.tasks.spec.TaskSpec.generalizer_options`); None: the library's defaults.
+    """
     from kinpractice.generalize import GPRGeneralizer, LWRGeneralizer
 
-    if method == "gpr":
-        return GPRGeneralizer()
-    if method == "lwr":
-        return LWRGeneralizer()
+    kwargs = dict(options or {})
+    try:
+        if method == "gpr":
+            return GPRGeneralizer(**kwargs)
+        if method == "lwr":
+            return LWRGeneralizer(**kwargs)
+    except TypeError as exc:
+        raise ValueError(f"options {kwargs} do not fit the {method!r} generalizer: {exc}") from exc
     raise ValueError(f"unknown generalization method {method!r}; expected one of {', '.join(GENERALIZERS)}")
 
 

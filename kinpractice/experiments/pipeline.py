@@ -56,8 +56,10 @@ def _cached_evaluation(kb, key: str, inputs: dict, compute) -> dict:
     return result
 
 
-def fit_on_sources(method: str, kb, task_name: str, sources=("demonstration", "practice")):
+def fit_on_sources(method: str, kb, task_name: str, sources=("demonstration", "practice"), options=None):
     """A generalizer fitted to the movements of ``task_name`` in ``kb`` whose source is in ``sources``.
+
+    ``options``: its constructor arguments (the task's ``generalizer_options(method)``).
 
     Returns ``(generalizer, ids)``; ``ids`` are the movements it was fitted to.
     """
@@ -66,13 +68,13 @@ def fit_on_sources(method: str, kb, task_name: str, sources=("demonstration", "p
     movements = [mv for mv in kb.movements(task_name, with_trajectory=False) if mv.source in sources]
     if not movements:
         raise ValueError(f"{kb.path} holds no movements of {task_name!r} from {', '.join(sources)}")
-    gen = make_generalizer(method).fit(np.array([mv.query for mv in movements]),
+    gen = make_generalizer(method, options).fit(np.array([mv.query for mv in movements]),
                                        [dmp_from_movement(mv) for mv in movements])
     return gen, sorted(mv.id for mv in movements)
 
 
 def _evaluate(experiment, task, kb, method, queries, seed, backend, key, sources) -> dict:
-    gen, ids = fit_on_sources(method, kb, task.name, sources)
+    gen, ids = fit_on_sources(method, kb, task.name, sources, experiment.generalizer_options(method))
     inputs = {"method": method, "seed": int(seed), "examples": ids, "queries": np.asarray(queries).tolist()}
 
     def compute():
@@ -241,7 +243,7 @@ def _figures(experiment, task, kb, method, test_queries, before, after, fig_dir)
     fig_dir.mkdir(parents=True, exist_ok=True)
     demos = kb.movements(task.name, "demonstration")
     learned = [mv for mv in kb.movements(task.name, "practice") if mv.extra.get("run") == RUN]
-    gen, _ = fit_on_sources(method, kb, task.name)
+    gen, _ = fit_on_sources(method, kb, task.name, options=experiment.generalizer_options(method))
     paths = {}
     paths["fig3"] = figures.fig3_joint_trajectories(demos, learned, task.query_space, fig_dir / "fig3_joint_trajectories.png")
     cart = figures.fig4_cartesian_paths(demos, learned, experiment.cartesian_path, fig_dir / "fig4_cartesian_paths.png")

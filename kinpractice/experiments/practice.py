@@ -22,8 +22,10 @@ def options_key(run: str, task_name: str) -> str:
     return f"{run}:{task_name}:options"
 
 
-def check_practice_database(kb, task_name: str, method: str) -> int:
+def check_practice_database(kb, task_name: str, method: str, options: dict | None = None) -> int:
     """Raise ValueError unless ``kb`` holds enough example movements of ``task_name`` to generalize from.
+
+    ``options``: the generalizer's constructor arguments (``make_generalizer``).
 
     Returns the number of example movements (demonstrated and practised).
     """
@@ -37,7 +39,7 @@ def check_practice_database(kb, task_name: str, method: str) -> int:
             f"record them first, e.g. `kinpractice record {task_name} --out {kb.path}`"
         )
     # Fitting once here reports a database the generalizer cannot use before any state is written.
-    fit_generalizer(make_generalizer(method), kb, task_name)
+    fit_generalizer(make_generalizer(method, options), kb, task_name)
     return n
 
 
@@ -102,7 +104,8 @@ def practice(
         raise ValueError(f"the run seed must be a non-negative integer, got {seed!r}")
     cfg = config if config is not None else experiment.search_config()
     cfg.validate()
-    check_practice_database(kb, task.name, method)
+    generalizer_options = experiment.generalizer_options(method)
+    check_practice_database(kb, task.name, method, generalizer_options)
     options = {"n_new": int(n_new), "method": method, "seed": int(seed), "threshold": float(cfg.threshold),
                "max_executions": int(cfg.max_executions)}
     key = options_key(run, task.name)
@@ -138,7 +141,7 @@ def practice(
             callback(p)
 
     try:
-        return expand_database(task, kb, make_generalizer(method), int(n_new), config=cfg, seed=int(seed),
+        return expand_database(task, kb, make_generalizer(method, generalizer_options), int(n_new), config=cfg, seed=int(seed),
                                backend=runner, run=run, callback=on_point)
     finally:
         bar.close()

@@ -152,6 +152,10 @@ class TaskSpec(ABC):
     reproduce_new: int = 40
     reproduce_new_quick: int = 6
 
+    def generalizer_options(self, method: str) -> dict:
+        """Constructor arguments of this task's generalizer ``method`` ('gpr' or 'lwr'); {}: the library's defaults."""
+        return {}
+
     def search_config(self, **overrides):
         """The structured-search hyperparameters used for this task (``StructuredSearchConfig``)."""
         from kinpractice.learn import StructuredSearchConfig

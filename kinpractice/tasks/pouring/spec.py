@@ -90,6 +90,26 @@ class PouringSpec(TaskSpec):
         chain = KinematicChain(base_in_world=pose_matrix(PouringConfig().base_position_m, (1.0, 0.0, 0.0, 0.0)))
         return np.array([chain.fk(row)[0] for row in np.asarray(q, dtype=float)])
 
+    def generalizer_options(self, method: str) -> dict:
+        """GPR with a noise variance of at least 0.1 (standardized outputs); LWR with the library's defaults.
+
+        A practised movement is accepted on one noisy trial (re-executed, accepted pours reach
+        R = 0.82-0.98 on average, trial to trial std 0.01-0.03), so the examples are noisy
+        observations of a good movement, and a GPR that nearly interpolates them (the library's
+        noise bound <= 1e-3) carries each one's luck to its neighbours: pours on the glass's rim
+        that spill. Chosen on the tuning seeds 100 and 101 only (databases of 8 demonstrations
+        and 22-24 practised movements, their 15-16 test queries, 3 trials each; simulator's
+        truth): noise floor 1e-10 / 1e-2 / 3e-2 / 0.1 / 0.3 / 1 gave mean fill error
+        0.0099 / 0.0059 / 0.0053 / 0.0045 / 0.015 (seed 100; 0.3 and 1 not run on seed 101) l,
+        spill 0.0047 / 0.0009 / 0.0003 / 0.0000 l, and R >= 0.95 at 73 / 76 / 82 / 91 % of the
+        test pours. Above 0.1 the RBF part's amplitude collapses and the fit turns linear
+        (seed 100 at 0.3: fill error 0.015 l, 25 %). From the demonstrations alone the floor
+        changes nothing (the marginal likelihood already picks a noise of ~0.1 there).
+        """
+        if method == "gpr":
+            return {"noise_level_bounds": (0.1, 1.0)}
+        return {}
+
     def search_config(self, **overrides):
         """Threshold R >= 0.95 (filling error plus spill within 0.01 l); budget 40 executions; the informed search.
 
@@ -149,7 +169,7 @@ class PouringSpec(TaskSpec):
         from kinpractice.experiments.before_after import render_before_after
 
         info = render_before_after(task, db_before, db_after, query, out, seed=seed, fps=fps, width=width,
-                                   height=height)
+                                   height=height, options=self.generalizer_options("gpr"))
         return {"frames": info["frames"], "before_practice_l": info["before"]["glass_l"],
                 "after_practice_l": info["after"]["glass_l"], "target_l": TARGET_L}
 
