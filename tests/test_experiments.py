@@ -196,3 +196,23 @@ def test_demonstrations_of_another_task_configuration_are_refused(tmp_path, demo
         with pytest.raises(ValueError, match="configuration changed"):
             record_demonstrations(Moved(), TASK, kb)
         assert kb.count("reach3") == 8
+
+
+def test_a_tasks_generalizer_options_reach_the_fit(demo_db):
+    from kinpractice.experiments.pipeline import fit_on_sources
+    from kinpractice.tasks.pouring.spec import PouringSpec
+
+    options = PouringSpec().generalizer_options("gpr")
+    assert PouringSpec().generalizer_options("lwr") == {}
+    with KnowledgeBase(demo_db, readonly=True) as kb:
+        floor, _ = fit_on_sources("gpr", kb, "reach3", ("demonstration",), options)
+        default, _ = fit_on_sources("gpr", kb, "reach3", ("demonstration",))
+    noise = {k: v for k, v in floor.gp_.kernel_.get_params().items() if k.endswith("noise_level")}
+    assert noise and all(v >= options["noise_level_bounds"][0] * (1 - 1e-9) for v in noise.values())
+    noise_default = {k: v for k, v in default.gp_.kernel_.get_params().items() if k.endswith("noise_level")}
+    assert all(v <= 1e-3 * (1 + 1e-9) for v in noise_default.values())
+
+
+def test_generalizer_options_that_do_not_fit_are_refused():
+    with pytest.raises(ValueError, match="do not fit the 'lwr' generalizer"):
+        make_generalizer("lwr", {"noise_level_bounds": (0.1, 1.0)})

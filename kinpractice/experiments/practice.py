@@ -9,6 +9,7 @@ refused instead of silently mixing two experiments), and shows a tqdm bar
 
 from __future__ import annotations
 
+import json
 import sys
 from typing import Callable
 
@@ -108,6 +109,9 @@ def practice(
     check_practice_database(kb, task.name, method, generalizer_options)
     options = {"n_new": int(n_new), "method": method, "seed": int(seed), "threshold": float(cfg.threshold),
                "max_executions": int(cfg.max_executions)}
+    if generalizer_options:
+        # As the state stores it (tuples become lists), so that a resumed run compares equal.
+        options["generalizer"] = json.loads(json.dumps(generalizer_options))
     key = options_key(run, task.name)
     recorded = kb.get_state(key)
     if recorded is not None and recorded != options:

@@ -81,6 +81,8 @@ class GPRGeneralizer(Generalizer):
         not noisy measurements. At 1e-2, with the length-scale bound, the
         marginal likelihood of the tests' 3 x 3 reaching grid prefers the
         bound's noise to interpolation (relative std 0.2 at the examples).
+        A task whose examples were accepted on one noisy trial raises the
+        floor (``TaskSpec.generalizer_options``; pouring: 0.1).
     output_scale_floor : float, default 0.05
         Smallest output scale, as a fraction of the RMS magnitude of the
         quantity the output belongs to (module docstring).

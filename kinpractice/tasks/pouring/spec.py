@@ -103,8 +103,9 @@ class PouringSpec(TaskSpec):
         0.0099 / 0.0059 / 0.0053 / 0.0045 / 0.015 (seed 100; 0.3 and 1 not run on seed 101) l,
         spill 0.0047 / 0.0009 / 0.0003 / 0.0000 l, and R >= 0.95 at 73 / 76 / 82 / 91 % of the
         test pours. Above 0.1 the RBF part's amplitude collapses and the fit turns linear
-        (seed 100 at 0.3: fill error 0.015 l, 25 %). From the demonstrations alone the floor
-        changes nothing (the marginal likelihood already picks a noise of ~0.1 there).
+        (seed 100 at 0.3: fill error 0.015 l, 25 %). From the demonstrations alone (both seeds,
+        16 queries x 3 trials) the floor changes little: fill error 0.0358 -> 0.0367 l, spill
+        0.0158 -> 0.0179 l (the marginal likelihood picks a noise of ~0.1 there anyway).
         """
         if method == "gpr":
             return {"noise_level_bounds": (0.1, 1.0)}
