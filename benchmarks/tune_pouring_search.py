@@ -49,6 +49,9 @@ CANDIDATES = {
     "K2-double": ({"n_rollouts": 2}, 2.0),
     "K4-unc": ({"n_rollouts": 4, "uncertainty_scaled": True}, 1.0),
     "K2-unc": ({"n_rollouts": 2, "uncertainty_scaled": True}, 1.0),
+    "K4-query-only": ({"n_rollouts": 4, "goal_noise": 0.0, "duration_noise": 0.0}, 1.0),
+    "K2-query-only": ({"n_rollouts": 2, "goal_noise": 0.0, "duration_noise": 0.0}, 1.0),
+    "K4-goal-half": ({"n_rollouts": 4, "goal_noise": 0.005}, 1.0),
 }
 DEFAULT_CANDIDATES = ("K4", "K3", "K2", "K3-half", "K3-double")
 
