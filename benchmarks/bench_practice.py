@@ -13,11 +13,13 @@ For every evaluation seed:
 5. at the first ``--search-queries`` design points of this seed, four searches, all started from
    ``G(q)`` of the demonstrations-only database, with the same budget, threshold and acceptance:
 
-   - ``structured``: the structured search with ``SEARCH_VARIANTS["informed"]``: PoWER weighs
-     its kept rollouts by exponentiated rewards (``power_h = 10``); its expansion practises the
-     design points where the GPR's predictive std is smallest first;
+   - ``structured``: the task's structured search (``search_config`` with
+     ``SEARCH_VARIANTS["informed"]``): PoWER weighs its kept rollouts by exponentiated rewards
+     (``power_h = 10``); its expansion practises the design points where the GPR's predictive
+     std is smallest first; pouring explores only the query, two rollouts per epoch;
    - ``structured_plain``: the structured search as the paper writes it, raw rewards as PoWER's
-     weights, the design's order (``SEARCH_VARIANTS["plain"]``);
+     weights, the design's order, the library's default exploration (``SEARCH_VARIANTS["plain"]``:
+     K = 4, query, goal, duration and weights explored);
    - ``power_pi2_full``: PoWER + PI^2 without the structure: no query-point exploration
      (``query_noise = 0``), no reference term of eq. 6 (``kappa = 0``), the weights explored
      with ``--baseline-weight-noise`` of each DoF's RMS weight;

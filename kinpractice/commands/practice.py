@@ -54,9 +54,10 @@ def add_search_options(parser: argparse.ArgumentParser) -> None:
                         "(default), or also an exploratory rollout that reaches the threshold")
     parser.add_argument("--search", choices=SEARCH_VARIANT_NAMES, default=None,
                         help="'plain': the structured search as the paper writes it (raw rewards as PoWER's "
-                        "weights, the design's order, weight exploration 0.02); 'informed': exponentiated PoWER "
-                        "weights, practice where the GPR's predictive std is smallest first (default: the task's; "
-                        "pouring: informed)")
+                        "weights, the design's order, the library's default exploration of query, goal, duration and "
+                        "weights with 4 rollouts per epoch); 'informed': exponentiated PoWER weights, practice where "
+                        "the GPR's predictive std is smallest first, the task's own exploration (default: the "
+                        "task's; pouring: informed, the query alone, 2 rollouts per epoch)")
     add_sensor_option(parser)
 
 

@@ -272,7 +272,12 @@ def _summary(experiment, task, seed, method, quick, n_new, cfg, n_demos, test_qu
         "search": {"threshold": cfg.threshold, "max_executions": cfg.max_executions, "n_rollouts": cfg.n_rollouts,
                    "acceptance": cfg.acceptance, "jerk_tolerance": cfg.jerk_tolerance,
                    "max_reference_rms_rad": cfg.max_reference_rms_rad, "power_h": cfg.power_h,
-                   "uncertainty_scaled": cfg.uncertainty_scaled, "order": cfg.order},
+                   "uncertainty_scaled": cfg.uncertainty_scaled, "order": cfg.order,
+                   "query_noise": np.asarray(cfg.query_noise, dtype=float).tolist(),
+                   "goal_noise": np.asarray(cfg.goal_noise, dtype=float).tolist(),
+                   "duration_noise": cfg.duration_noise, "weight_noise": cfg.weight_noise,
+                   "stop_without_reward": cfg.stop_without_reward},
+        "generalizer": json.loads(json.dumps(experiment.generalizer_options(method))),
         "before": {"examples": before["examples"], "mean": before["mean"], "failures": before["failures"]},
         "after": {"examples": after["examples"], "mean": after["mean"], "failures": after["failures"]},
         "expansion": {

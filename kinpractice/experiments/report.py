@@ -269,7 +269,7 @@ def _kv_table(value: Any, depth: int = 0) -> str:
 
 
 #: Summary keys shown as the run's settings (when present).
-_SETTINGS = ("task", "seed", "seeds", "method", "quick", "sizes", "search", "learning_config", "database", "model",
+_SETTINGS = ("task", "seed", "seeds", "method", "generalizer", "quick", "sizes", "search", "learning_config", "database", "model",
              "wall_time_s")
 
 

@@ -73,16 +73,6 @@ __all__ = ["ACCEPTANCE_MODES", "PRACTICE_ORDERS", "SEARCH_VARIANTS", "Structured
 ACCEPTANCE_MODES = ("paper", "any-rollout")
 #: In which order an expansion practises its design points (``StructuredSearchConfig.order``).
 PRACTICE_ORDERS = ("sequence", "certain-first")
-#: Named settings of what the search takes from the structure (``kinpractice practice|reproduce --search``):
-#: "plain" is the search as the paper writes it (with the library's default weight exploration),
-#: "informed" uses exponentiated PoWER weights and the generalizer's predictive std to order the
-#: practice (certain-first); a task's own step sizes stay as its ``search_config`` sets them (the exploration scaling by the
-#: predictive std, ``uncertainty_scaled``, is left out: on the synthetic reaching task it changed
-#: nothing measurable, 27.5 vs 25.9 executions at 16 queries).
-SEARCH_VARIANTS = {
-    "plain": {"power_h": None, "uncertainty_scaled": False, "order": "sequence", "weight_noise": 0.02},
-    "informed": {"power_h": 10.0, "order": "certain-first"},
-}
 
 
 @dataclass
@@ -256,6 +246,23 @@ class StructuredSearchConfig:
             v = getattr(self, name)
             if v is not None and not (np.isfinite(v) and v > 0):
                 raise ValueError(f"{name} must be None or a positive number, got {v!r}")
+
+
+_DEFAULTS = StructuredSearchConfig()
+#: Named settings of what the search takes from the structure (``kinpractice practice|reproduce --search``):
+#: "plain" is the search as the paper writes it, every exploration and weighting setting at the
+#: library's defaults (K, the query, goal, duration and weight exploration, raw rewards as PoWER's
+#: weights, the design's order); "informed" uses exponentiated PoWER weights and the generalizer's
+#: predictive std to order the practice (certain-first), and a task's own step sizes stay as its
+#: ``search_config`` sets them (the exploration scaling by the predictive std,
+#: ``uncertainty_scaled``, is left out: on the synthetic reaching task it changed nothing
+#: measurable, 27.5 vs 25.9 executions at 16 queries).
+SEARCH_VARIANTS = {
+    "plain": {"power_h": None, "uncertainty_scaled": False, "order": "sequence",
+              **{name: getattr(_DEFAULTS, name) for name in
+                 ("n_rollouts", "query_noise", "goal_noise", "duration_noise", "weight_noise")}},
+    "informed": {"power_h": 10.0, "order": "certain-first"},
+}
 
 
 @dataclass

@@ -116,8 +116,7 @@ class PouringSpec(TaskSpec):
 
         The informed search (``SEARCH_VARIANTS["informed"]``: PoWER's kept rollouts weighted by
         exponentiated rewards, practice where the GPR is most certain first) without exploring the
-        DMP weights (``weight_noise = 0``: the query, goal and duration carry the exploration, so
-        PI^2 leaves the weights of ``G(q*)``). Chosen on the tuning seeds 100 and 101 only (noisy
+        DMP weights (``weight_noise = 0``: PI^2 leaves the weights of ``G(q*)``). Chosen on the tuning seeds 100 and 101 only (noisy
         sensors, paper's acceptance): at 3 queries of seed 100's demonstrations, failures counted
         as the budget, the plain search needed 22.3 executions (2 of 3 accepted), exponentiated
         weights 21.0 (3 of 3), and without the weight exploration 14.3 (3 of 3); in the expansion
@@ -131,13 +130,20 @@ class PouringSpec(TaskSpec):
         gives PoWER no weights to move by, and another 29 executions would draw from the same
         distribution again.
 
-        The rollouts per epoch and the exploration's size stay at the defaults (``K = 4``, query
-        std 0.05): on the tuning seeds' databases (GPR from the demonstrations and the first 10
-        movements each expansion accepted, 10 further design points each,
-        ``benchmarks/tune_pouring_search.py``, ``benchmarks/results/pouring_search_tuning_seeds100-101.json``)
-        K = 4 needed 14.7 executions per search, K = 3 14.65, K = 2 14.05, K = 3 with half or
-        double the exploration 16.4 and 15.2; every paired difference to K = 4 has a 95 %
-        interval across zero (e.g. K = 2: -0.65 [-4.9, +3.6]).
+        Only the query is explored, with two rollouts per epoch (``n_rollouts = 2``,
+        ``goal_noise = duration_noise = 0``; query std 0.05): PoWER then works in the 3-D query
+        space alone, where ``G`` keeps every explored movement a plausible pour, and an epoch
+        costs 3 executions instead of 5. Chosen on tuning seeds only, with the GPR above
+        (``benchmarks/tune_pouring_search.py``: GPR from the demonstrations and the first 10
+        movements each tuning expansion accepted, its next 12 design points as targets; JSON
+        ``benchmarks/results/pouring_search_tuning_*.json``): seeds 100-101, executions per
+        search K = 4 with goal and duration exploration 10.17, K = 2 9.38, K = 4 query only
+        10.58, K = 2 query only 8.0 (-2.17 [-5.0, +0.67] against K = 4), PoWER's h = 3 14.08
+        (+3.9 [+1.3, +6.5]), the exploration scaled by the GPR's predictive std 9.75; then, to
+        confirm, on the fresh seeds 102-103: K = 4 12.83, K = 2 query only 10.75 (-2.08
+        [-5.9, +1.7]), K = 2 12.75. Over the 48 searches of both: -2.1 [-4.4, +0.16] (Wilcoxon
+        p = 0.026), the same sign in both halves. With the constant-mean GPR (tuning seeds
+        100-101, ``pouring_search_tuning_seeds100-101.json``) K = 4 needed 14.7, K = 2 14.05.
 
         Earlier protocol (ideal sensors, any-rollout acceptance, the plain search):
         the paper does not state its threshold. Measured with ``reproduce pouring
@@ -155,6 +161,7 @@ class PouringSpec(TaskSpec):
         from kinpractice.learn.structured import SEARCH_VARIANTS
 
         return StructuredSearchConfig(**{"threshold": 0.95, "max_executions": 40, **SEARCH_VARIANTS["informed"],
+                                         "n_rollouts": 2, "goal_noise": 0.0, "duration_noise": 0.0,
                                          "weight_noise": 0.0, "stop_without_reward": 2, **overrides})
 
     def render(self, task, query, out, seed: int = 0, fps: float = 10.0, width: int = 640, height: int = 480):
