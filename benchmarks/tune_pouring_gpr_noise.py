@@ -8,7 +8,7 @@ demonstrations alone and to the demonstrations and practised movements, and its 
 executed at every test query in ``--trials`` trials (noisy sensors and trial variation, the task's
 defaults). Reported per floor and seed: fill error and spill from the simulator's truth, mean R,
 and the fraction of pours with R >= 0.95 (the acceptance threshold); floor 0 is the library's
-default bounds (1e-10, 1e-3).
+default bounds (1e-10, 1e-3). LWR on the same examples and pours is reported beside them.
 
 Usage::
 
@@ -67,8 +67,11 @@ def main(argv=None) -> int:
             queries = np.array([r["query"] for r in summary["test_queries"]["before"]])
             with KnowledgeBase(run_dir / DATABASE_NAME, readonly=True) as kb:
                 for stage, sources in SOURCES.items():
-                    for floor in args.floors:
-                        gen, ids = fit_on_sources("gpr", kb, task.name, sources, floor_options(floor))
+                    for floor in [*args.floors, None]:
+                        if floor is None:  # LWR on the same examples, for reference
+                            gen, ids = fit_on_sources("lwr", kb, task.name, sources)
+                        else:
+                            gen, ids = fit_on_sources("gpr", kb, task.name, sources, floor_options(floor))
                         pours = []
                         for trial in range(args.trials):
                             ev = evaluate_generalization(task, gen, queries, metrics=spec.metrics,
@@ -78,20 +81,22 @@ def main(argv=None) -> int:
                         fill = [p["fill_error_l_true"] if p["fill_error_l_true"] is not None else 0.2 for p in pours]
                         spill = [p["spill_l_true"] if p["spill_l_true"] is not None else 0.2 for p in pours]
                         rewards = np.array([p["reward"] for p in pours])
-                        row = {"seed": int(summary["seed"]), "stage": stage, "floor": floor, "examples": len(ids),
+                        row = {"seed": int(summary["seed"]), "stage": stage,
+                               "method": "lwr" if floor is None else "gpr", "floor": floor, "examples": len(ids),
                                "pours": len(pours), "fill_error_l": float(np.mean(fill)),
                                "spill_l": float(np.mean(spill)), "reward": float(rewards.mean()),
                                "hit_rate": float(np.mean(rewards >= 0.95)),
-                               "noise_level": fitted_noise(gen)}
+                               "noise_level": None if floor is None else fitted_noise(gen)}
                         rows.append(row)
                         print(json.dumps(row), file=sys.stderr, flush=True)
     finally:
         runner.close()
     means = {}
     for stage in SOURCES:
-        for floor in args.floors:
+        for floor in [*args.floors, None]:
             sel = [r for r in rows if r["stage"] == stage and r["floor"] == floor]
-            means[f"{stage}:{floor:g}"] = {k: float(np.mean([r[k] for r in sel]))
+            name = "lwr" if floor is None else f"gpr {floor:g}"
+            means[f"{stage}: {name}"] = {k: float(np.mean([r[k] for r in sel]))
                                            for k in ("fill_error_l", "spill_l", "reward", "hit_rate")}
     out = {"benchmark": "tune_pouring_gpr_noise", "runs": [str(r) for r in args.runs], "trials": args.trials,
            "sensors": spec.sensors, "rows": rows, "mean_over_seeds": means,
