@@ -16,7 +16,7 @@ For every evaluation seed:
    - ``structured``: the task's structured search (``search_config`` with
      ``SEARCH_VARIANTS["informed"]``): PoWER weighs its kept rollouts by exponentiated rewards
      (``power_h = 10``); its expansion practises the design points where the GPR's predictive
-     std is smallest first; pouring explores only the query, two rollouts per epoch;
+     std is smallest first;
    - ``structured_plain``: the structured search as the paper writes it, raw rewards as PoWER's
      weights, the design's order, the library's default exploration (``SEARCH_VARIANTS["plain"]``:
      K = 4, query, goal, duration and weights explored);

@@ -57,7 +57,7 @@ def add_search_options(parser: argparse.ArgumentParser) -> None:
                         "weights, the design's order, the library's default exploration of query, goal, duration and "
                         "weights with 4 rollouts per epoch); 'informed': exponentiated PoWER weights, practice where "
                         "the GPR's predictive std is smallest first, the task's own exploration (default: the "
-                        "task's; pouring: informed, the query alone, 2 rollouts per epoch)")
+                        "task's; pouring: informed, without exploring the DMP weights)")
     add_sensor_option(parser)
 
 

@@ -130,19 +130,22 @@ class PouringSpec(TaskSpec):
         gives PoWER no weights to move by, and another 29 executions would draw from the same
         distribution again.
 
-        Only the query is explored, with two rollouts per epoch (``n_rollouts = 2``,
-        ``goal_noise = duration_noise = 0``; query std 0.05): PoWER then works in the 3-D query
-        space alone, where ``G`` keeps every explored movement a plausible pour, and an epoch
-        costs 3 executions instead of 5. Chosen on tuning seeds only, with the GPR above
+        The rollouts per epoch and the exploration stay at the library's defaults (``K = 4``,
+        query std 0.05, goal 0.01 rad, duration 0.02 s). Tuned on seeds 100-103 only
         (``benchmarks/tune_pouring_search.py``: GPR from the demonstrations and the first 10
         movements each tuning expansion accepted, its next 12 design points as targets; JSON
-        ``benchmarks/results/pouring_search_tuning_*.json``): seeds 100-101, executions per
-        search K = 4 with goal and duration exploration 10.17, K = 2 9.38, K = 4 query only
-        10.58, K = 2 query only 8.0 (-2.17 [-5.0, +0.67] against K = 4), PoWER's h = 3 14.08
-        (+3.9 [+1.3, +6.5]), the exploration scaled by the GPR's predictive std 9.75; then, to
-        confirm, on the fresh seeds 102-103: K = 4 12.83, K = 2 query only 10.75 (-2.08
-        [-5.9, +1.7]), K = 2 12.75. Over the 48 searches of both: -2.1 [-4.4, +0.16] (Wilcoxon
-        p = 0.026), the same sign in both halves. With the constant-mean GPR (tuning seeds
+        ``benchmarks/results/pouring_search_tuning_*.json``), single searches favoured exploring
+        the query alone with ``K = 2``: seeds 100-101, executions per search K = 4 10.17, K = 2
+        9.38, K = 4 query only 10.58, K = 2 query only 8.0, PoWER's h = 3 14.08 (+3.9 [+1.3,
+        +6.5]), the exploration scaled by the GPR's predictive std 9.75; seeds 102-103: K = 4
+        12.83, K = 2 query only 10.75, K = 2 12.75; over the 48 searches K = 2 query only minus
+        K = 4 -2.1 [-4.4, +0.16]. Whole expansions of the tuning seeds 102 and 103 (24 new
+        movements each, the same demonstrations and test queries) reversed it: 8.7 and 9.1
+        executions per accepted movement with K = 4 (24 and 24 accepted), 16.1 and 14.5 with
+        K = 2 query only (21 and 22 accepted), and GPR's spill after expansion 0.0000 / 0.0009 l
+        against 0.0004 / 0.0075 l. The design points an expansion leaves for last (where the
+        GPR is least certain) are the ones the narrower search fails at, and single searches
+        in the middle of an expansion do not show it. With the constant-mean GPR (seeds
         100-101, ``pouring_search_tuning_seeds100-101.json``) K = 4 needed 14.7, K = 2 14.05.
 
         Earlier protocol (ideal sensors, any-rollout acceptance, the plain search):
@@ -161,7 +164,6 @@ class PouringSpec(TaskSpec):
         from kinpractice.learn.structured import SEARCH_VARIANTS
 
         return StructuredSearchConfig(**{"threshold": 0.95, "max_executions": 40, **SEARCH_VARIANTS["informed"],
-                                         "n_rollouts": 2, "goal_noise": 0.0, "duration_noise": 0.0,
                                          "weight_noise": 0.0, "stop_without_reward": 2, **overrides})
 
     def render(self, task, query, out, seed: int = 0, fps: float = 10.0, width: int = 640, height: int = 480):
