@@ -93,17 +93,20 @@ class PouringSpec(TaskSpec):
     def generalizer_options(self, method: str) -> dict:
         """GPR with a noise variance of at least 0.1 (standardized outputs); LWR with the library's defaults.
 
-        A practised movement is accepted on one noisy trial (re-executed, accepted pours reach
-        R = 0.82-0.98 on average, trial to trial std 0.01-0.03), so the examples are noisy
+        A practised movement is accepted on one noisy trial (six accepted movements of a
+        reproduction, each re-executed in 8 new trials: mean R 0.82-0.98, std 0.01-0.03 for
+        five of them and 0.23 for one on the glass's rim), so the examples are noisy
         observations of a good movement, and a GPR that nearly interpolates them (the library's
         noise bound <= 1e-3) carries each one's luck to its neighbours: pours on the glass's rim
         that spill. Chosen on the tuning seeds 100 and 101 only (databases of 8 demonstrations
         and 22-24 practised movements, their 15-16 test queries, 3 trials each; simulator's
-        truth): noise floor 1e-10 / 1e-2 / 3e-2 / 0.1 / 0.3 / 1 gave mean fill error
-        0.0099 / 0.0059 / 0.0053 / 0.0045 / 0.015 (seed 100; 0.3 and 1 not run on seed 101) l,
-        spill 0.0047 / 0.0009 / 0.0003 / 0.0000 l, and R >= 0.95 at 73 / 76 / 82 / 91 % of the
-        test pours. Above 0.1 the RBF part's amplitude collapses and the fit turns linear
-        (seed 100 at 0.3: fill error 0.015 l, 25 %). From the demonstrations alone (both seeds,
+        truth; ``benchmarks/tune_pouring_gpr_noise.py``, JSON
+        ``benchmarks/results/pouring_gpr_noise_floor_seeds100-101.json``): noise floor
+        1e-10 / 0.01 / 0.03 / 0.1 / 0.3 gave mean fill error 0.0099 / 0.0059 / 0.0053 / 0.0045 /
+        0.0115 l, spill 0.0047 / 0.0009 / 0.0003 / 0.0000 / 0.0000 l, and R >= 0.95 at
+        73 / 76 / 83 / 91 / 41 % of the test pours (LWR on the same examples: 0.0061 l, 0.0003 l,
+        78 %). At 0.3 the RBF part's amplitude collapses and the fit turns nearly linear. From
+        the demonstrations alone (both seeds,
         16 queries x 3 trials) the floor changes little: fill error 0.0358 -> 0.0367 l, spill
         0.0158 -> 0.0179 l (the marginal likelihood picks a noise of ~0.1 there anyway).
         """
@@ -143,7 +146,7 @@ class PouringSpec(TaskSpec):
         movements each, the same demonstrations and test queries) reversed it: 8.7 and 9.1
         executions per accepted movement with K = 4 (24 and 24 accepted), 16.1 and 14.5 with
         K = 2 query only (21 and 22 accepted), and GPR's spill after expansion 0.0000 / 0.0009 l
-        against 0.0004 / 0.0075 l. The design points an expansion leaves for last (where the
+        against 0.0004 / 0.0075 l (``pouring_expansion_tuning_K4_vs_K2query_seeds102-103.json``). The design points an expansion leaves for last (where the
         GPR is least certain) are the ones the narrower search fails at, and single searches
         in the middle of an expansion do not show it. With the constant-mean GPR (seeds
         100-101, ``pouring_search_tuning_seeds100-101.json``) K = 4 needed 14.7, K = 2 14.05.
