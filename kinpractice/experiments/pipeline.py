@@ -74,8 +74,12 @@ def fit_on_sources(method: str, kb, task_name: str, sources=("demonstration", "p
 
 
 def _evaluate(experiment, task, kb, method, queries, seed, backend, key, sources) -> dict:
-    gen, ids = fit_on_sources(method, kb, task.name, sources, experiment.generalizer_options(method))
+    options = experiment.generalizer_options(method)
+    gen, ids = fit_on_sources(method, kb, task.name, sources, options)
     inputs = {"method": method, "seed": int(seed), "examples": ids, "queries": np.asarray(queries).tolist()}
+    if options:
+        # A cached evaluation of another generalizer is not this one's (lists, as the state stores tuples).
+        inputs["generalizer"] = json.loads(json.dumps(options))
 
     def compute():
         res = evaluate_generalization(task, gen, queries, metrics=experiment.metrics, seed=seed, backend=backend)
