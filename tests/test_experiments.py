@@ -216,3 +216,27 @@ def test_a_tasks_generalizer_options_reach_the_fit(demo_db):
 def test_generalizer_options_that_do_not_fit_are_refused():
     with pytest.raises(ValueError, match="do not fit the 'lwr' generalizer"):
         make_generalizer("lwr", {"noise_level_bounds": (0.1, 1.0)})
+
+
+class NoisyGPRExperiment(Reach3Experiment):
+    """reach3 with a raised GPR noise floor, as a task whose examples are noisy would set it."""
+
+    floor = 0.1
+
+    def generalizer_options(self, method):
+        return {"noise_level_bounds": (self.floor, 1.0)} if method == "gpr" else {}
+
+
+def test_summary_names_the_generalizer_options_and_a_rerun_with_others_is_refused(tmp_path):
+    out = tmp_path / "report"
+    summary = reproduce_structured(NoisyGPRExperiment(), out, n_new=1, quick=True, backend="serial", quiet=True,
+                                   progress=False)
+    assert summary["generalizer"] == {"noise_level_bounds": [0.1, 1.0]}
+    assert summary["search"]["stop_without_reward"] is None and summary["search"]["n_rollouts"] == 4
+    again = reproduce_structured(NoisyGPRExperiment(), out, n_new=1, quick=True, backend="serial", quiet=True,
+                                 progress=False)
+    assert again["expansion"]["history"] == summary["expansion"]["history"]  # resumed, nothing redone
+    other = NoisyGPRExperiment()
+    other.floor = 0.01
+    with pytest.raises(ValueError, match="noise_level_bounds"):
+        reproduce_structured(other, out, n_new=1, quick=True, backend="serial", quiet=True, progress=False)

@@ -157,7 +157,8 @@ def reproduce_structured(
     runner = make_backend(backend, workers)
     try:
         with KnowledgeBase(out / DATABASE_NAME, create=True) as kb:
-            _check_same_reproduction(kb, task.name, out, n_new, method, seed, cfg)
+            _check_same_reproduction(kb, task.name, out, n_new, method, seed, cfg,
+                                     experiment.generalizer_options(method))
             _check_same_conditions(kb, task.name, out, experiment.sensor_description(task), cfg.acceptance)
             _log(f"[1/5] demonstrations of {task.name} into {out / DATABASE_NAME}", quiet)
             if demos_from is not None and kb.count(task.name, "demonstration") == 0:
@@ -213,12 +214,11 @@ def reproduce_structured(
     return summary
 
 
-def _check_same_reproduction(kb, task_name, out, n_new, method, seed, cfg) -> None:
-    from kinpractice.experiments.practice import options_key
+def _check_same_reproduction(kb, task_name, out, n_new, method, seed, cfg, generalizer_options) -> None:
+    from kinpractice.experiments.practice import options_key, run_options
 
     recorded = kb.get_state(options_key(RUN, task_name))
-    asked = {"n_new": int(n_new), "method": method, "seed": int(seed), "threshold": float(cfg.threshold),
-             "max_executions": int(cfg.max_executions)}
+    asked = run_options(n_new, method, seed, cfg, generalizer_options)
     if recorded is not None and recorded != asked:
         raise ValueError(
             f"{out} holds a reproduction run with {recorded}; this one asks for {asked}. Rerun with the "

@@ -15,12 +15,22 @@ from typing import Callable
 
 from kinpractice.experiments.evaluation import make_generalizer
 
-__all__ = ["practice", "check_practice_database", "options_key"]
+__all__ = ["practice", "check_practice_database", "options_key", "run_options"]
 
 
 def options_key(run: str, task_name: str) -> str:
     """State key under which the options of practice run ``run`` are stored."""
     return f"{run}:{task_name}:options"
+
+
+def run_options(n_new: int, method: str, seed: int, cfg, generalizer_options: dict) -> dict:
+    """The options a practice run is stored with and resumed only under (as JSON gives them back)."""
+    options = {"n_new": int(n_new), "method": method, "seed": int(seed), "threshold": float(cfg.threshold),
+               "max_executions": int(cfg.max_executions)}
+    if generalizer_options:
+        # Tuples come back from the state table as lists; stored that way, a resumed run compares equal.
+        options["generalizer"] = json.loads(json.dumps(generalizer_options))
+    return options
 
 
 def check_practice_database(kb, task_name: str, method: str, options: dict | None = None) -> int:
@@ -107,11 +117,7 @@ def practice(
     cfg.validate()
     generalizer_options = experiment.generalizer_options(method)
     check_practice_database(kb, task.name, method, generalizer_options)
-    options = {"n_new": int(n_new), "method": method, "seed": int(seed), "threshold": float(cfg.threshold),
-               "max_executions": int(cfg.max_executions)}
-    if generalizer_options:
-        # As the state stores it (tuples become lists), so that a resumed run compares equal.
-        options["generalizer"] = json.loads(json.dumps(generalizer_options))
+    options = run_options(n_new, method, seed, cfg, generalizer_options)
     key = options_key(run, task.name)
     recorded = kb.get_state(key)
     if recorded is not None and recorded != options:
