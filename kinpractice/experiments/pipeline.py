@@ -31,6 +31,7 @@ import numpy as np
 
 from kinpractice.experiments.demonstrations import record_demonstrations
 from kinpractice.experiments.evaluation import GENERALIZERS, evaluate_generalization, make_generalizer
+from kinpractice.experiments.practice import as_stored
 
 __all__ = ["fit_on_sources", "record_demonstrations", "reproduce_structured", "DATABASE_NAME", "SUMMARY_NAME"]
 
@@ -78,8 +79,8 @@ def _evaluate(experiment, task, kb, method, queries, seed, backend, key, sources
     gen, ids = fit_on_sources(method, kb, task.name, sources, options)
     inputs = {"method": method, "seed": int(seed), "examples": ids, "queries": np.asarray(queries).tolist()}
     if options:
-        # A cached evaluation of another generalizer is not this one's (lists, as the state stores tuples).
-        inputs["generalizer"] = json.loads(json.dumps(options))
+        # A cached evaluation of another generalizer is not this one's.
+        inputs["generalizer"] = as_stored(options)
 
     def compute():
         res = evaluate_generalization(task, gen, queries, metrics=experiment.metrics, seed=seed, backend=backend)
@@ -281,7 +282,7 @@ def _summary(experiment, task, seed, method, quick, n_new, cfg, n_demos, test_qu
                    "goal_noise": np.asarray(cfg.goal_noise, dtype=float).tolist(),
                    "duration_noise": cfg.duration_noise, "weight_noise": cfg.weight_noise,
                    "stop_without_reward": cfg.stop_without_reward},
-        "generalizer": json.loads(json.dumps(experiment.generalizer_options(method))),
+        "generalizer": as_stored(experiment.generalizer_options(method)),
         "before": {"examples": before["examples"], "mean": before["mean"], "failures": before["failures"]},
         "after": {"examples": after["examples"], "mean": after["mean"], "failures": after["failures"]},
         "expansion": {

@@ -15,7 +15,7 @@ from typing import Callable
 
 from kinpractice.experiments.evaluation import make_generalizer
 
-__all__ = ["practice", "check_practice_database", "options_key", "run_options"]
+__all__ = ["practice", "as_stored", "check_practice_database", "options_key", "run_options"]
 
 
 def options_key(run: str, task_name: str) -> str:
@@ -23,13 +23,17 @@ def options_key(run: str, task_name: str) -> str:
     return f"{run}:{task_name}:options"
 
 
+def as_stored(value):
+    """``value`` as the state table gives it back (JSON: tuples become lists), so that stored and asked compare equal."""
+    return json.loads(json.dumps(value))
+
+
 def run_options(n_new: int, method: str, seed: int, cfg, generalizer_options: dict) -> dict:
     """The options a practice run is stored with and resumed only under (as JSON gives them back)."""
     options = {"n_new": int(n_new), "method": method, "seed": int(seed), "threshold": float(cfg.threshold),
                "max_executions": int(cfg.max_executions)}
     if generalizer_options:
-        # Tuples come back from the state table as lists; stored that way, a resumed run compares equal.
-        options["generalizer"] = json.loads(json.dumps(generalizer_options))
+        options["generalizer"] = as_stored(generalizer_options)
     return options
 
 
