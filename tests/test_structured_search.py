@@ -386,6 +386,27 @@ def test_uncertainty_scaled_exploration_uses_the_gpr_std(grid_demos, lwr):
         StructuredSearchConfig(order="random").validate()
 
 
+def test_residual_scaled_exploration_follows_the_latest_evaluation(grid_demos):
+    gpr = GPRGeneralizer().fit(GRID, grid_demos)
+    q = np.array([0.42, 0.47])
+    cfg = StructuredSearchConfig(threshold=0.999, exploration_residual=0.03, max_executions=16)
+    res = structured_search(TASK, gpr, q, config=cfg, seed=5, backend="serial")
+    assert res.epochs == 3 and len(res.residual_scales) == 3
+    # Each epoch's factor is (1 - R) / 0.03 of the evaluation just before it, inside [0.25, 2].
+    expected = np.clip((1.0 - np.array(res.evaluation_rewards[:3])) / 0.03, 0.25, 2.0)
+    np.testing.assert_allclose(res.residual_scales, expected, rtol=1e-12)
+    assert len(set(res.residual_scales)) > 1
+    plain = structured_search(TASK, gpr, q, config=StructuredSearchConfig(threshold=0.999, max_executions=16), seed=5,
+                              backend="serial")
+    assert plain.residual_scales == [] and plain.rewards[0] == res.rewards[0]
+    # The first epoch's rollouts lie as far from the mean as the factor says: the same draws, scaled.
+    assert plain.rewards[1:5] != res.rewards[1:5]
+    with pytest.raises(ValueError, match="exploration_residual"):
+        StructuredSearchConfig(exploration_residual=0.0).validate()
+    with pytest.raises(ValueError, match="exploration_residual"):
+        StructuredSearchConfig(exploration_residual=1.5).validate()
+
+
 def test_certain_first_with_gpr_starts_where_its_std_is_smallest(tmp_path, grid_demos):
     kb = make_db(tmp_path / "kb.db", grid_demos)
     gpr = GPRGeneralizer().fit(GRID, grid_demos)

@@ -165,8 +165,20 @@ class StructuredSearchConfig:
         the demonstrations, on pouring 0.1-0.6). A generalizer without a
         predictive distribution (LWR) explores with the full noise.
     uncertainty_floor, uncertainty_cap : float
-        Bounds of that scale (an std ~0 at an example's query would stop
-        exploration altogether).
+        Bounds of that scale and of ``exploration_residual``'s (an std ~0 at
+        an example's query would stop exploration altogether).
+    exploration_residual : float or None
+        Scale each epoch's exploration (query, goal, duration and weights) by
+        ``(1 - R_e) / exploration_residual``, clipped to ``[uncertainty_floor,
+        uncertainty_cap]``, where ``R_e`` is the reward of the latest
+        evaluation (step 1 or 5), the execution of the mean the epoch explores
+        around (None: constant exploration). ``1 - R`` measures how far that
+        movement is from solving the task, and a step as large as the
+        remaining error reaches the solution most often: the ``*_noise``
+        values are the exploration for a movement at ``1 - R =
+        exploration_residual``, and once an update has brought the mean close,
+        the next rollouts stay close instead of scattering as far as the
+        first epoch's did.
     order : {"sequence", "certain-first"}
         In which order :func:`~kinpractice.learn.expansion.expand_database`
         practises the design points (the set stays the uniform design):
@@ -207,6 +219,7 @@ class StructuredSearchConfig:
     uncertainty_scaled: bool = False
     uncertainty_floor: float = 0.25
     uncertainty_cap: float = 2.0
+    exploration_residual: float | None = None
     order: str = "sequence"
     stop_without_reward: int | None = None
 
@@ -237,6 +250,9 @@ class StructuredSearchConfig:
             raise ValueError(f"uncertainty_floor must be in (0, 1], got {self.uncertainty_floor!r}")
         if not (np.isfinite(self.uncertainty_cap) and self.uncertainty_cap >= 1.0):
             raise ValueError(f"uncertainty_cap must be a finite number >= 1, got {self.uncertainty_cap!r}")
+        v = self.exploration_residual
+        if v is not None and not (np.isfinite(v) and 0.0 < v <= 1.0):
+            raise ValueError(f"exploration_residual must be None or in (0, 1] (a reward gap 1 - R), got {v!r}")
         if self.order not in PRACTICE_ORDERS:
             raise ValueError(f"order must be one of {PRACTICE_ORDERS}, got {self.order!r}")
         v = self.stop_without_reward
@@ -252,7 +268,7 @@ _DEFAULTS = StructuredSearchConfig()
 #: Named settings of what the search takes from the structure (``kinpractice practice|reproduce --search``):
 #: "plain" is the search as the paper writes it, every exploration and weighting setting at the
 #: library's defaults (K, the query, goal, duration and weight exploration, raw rewards as PoWER's
-#: weights, the design's order); "informed" uses exponentiated PoWER weights and the generalizer's
+#: weights over its 10 best rollouts, the design's order); "informed" uses exponentiated PoWER weights and the generalizer's
 #: predictive std to order the practice (certain-first), and a task's own step sizes stay as its
 #: ``search_config`` sets them (the exploration scaling by the predictive std,
 #: ``uncertainty_scaled``, is left out: on the synthetic reaching task it changed nothing
@@ -260,7 +276,7 @@ _DEFAULTS = StructuredSearchConfig()
 SEARCH_VARIANTS = {
     "plain": {"power_h": None, "uncertainty_scaled": False, "order": "sequence",
               **{name: getattr(_DEFAULTS, name) for name in
-                 ("n_rollouts", "query_noise", "goal_noise", "duration_noise", "weight_noise")}},
+                 ("n_rollouts", "n_best", "query_noise", "goal_noise", "duration_noise", "weight_noise")}},
     "informed": {"power_h": 10.0, "order": "certain-first"},
 }
 
@@ -310,6 +326,9 @@ class SearchResult:
     exploration_scale : float
         Factor the configured exploration was multiplied by (1 unless
         ``uncertainty_scaled``).
+    residual_scales : list of float
+        The factor ``exploration_residual`` applied in each epoch, on top of
+        ``exploration_scale`` (empty when it is None).
     """
 
     accepted: bool
@@ -330,6 +349,7 @@ class SearchResult:
     reference_rms_rad: float = float("nan")
     shape_rejections: int = 0
     exploration_scale: float = 1.0
+    residual_scales: list = field(default_factory=list)
 
 
 #: Fraction of a movement's normalized time left out at its start by :func:`mean_squared_jerk`.
@@ -544,6 +564,7 @@ def _search(task, gen, q_target, cfg, seed, runner, callback) -> SearchResult:
     evaluations: list[float] = []
     best: dict[str, Any] = {}
     shape_rejections = [0]
+    residual_scales: list[float] = []
     if cfg.jerk_tolerance is None:
         jerk_limit = float("inf")
     else:
@@ -603,6 +624,7 @@ def _search(task, gen, q_target, cfg, seed, runner, callback) -> SearchResult:
             reference_rms_rad=float(best["reference_rms_rad"]),
             shape_rejections=int(shape_rejections[0]),
             exploration_scale=float(scale),
+            residual_scales=list(residual_scales),
         )
 
     # Step 1.
@@ -643,6 +665,14 @@ def _search(task, gen, q_target, cfg, seed, runner, callback) -> SearchResult:
         if k < 2:
             return result(False, epoch)
         epoch += 1
+        if cfg.exploration_residual is not None:
+            factor = float(np.clip((1.0 - evaluations[-1]) / cfg.exploration_residual,
+                                   cfg.uncertainty_floor, cfg.uncertainty_cap))
+            # Relative to the previous epoch's factor, so PoWER's and PI^2's own decay still applies.
+            change = factor / (residual_scales[-1] if residual_scales else 1.0)
+            power.sigma = power.sigma * change
+            pi2.sigma = pi2.sigma * change
+            residual_scales.append(factor)
 
         # Step 3.
         thetas = np.array([power.ask() for _ in range(k)])

@@ -151,6 +151,22 @@ class PouringSpec(TaskSpec):
         in the middle of an expansion do not show it. With the constant-mean GPR (seeds
         100-101, ``pouring_search_tuning_seeds100-101.json``) K = 4 needed 14.7, K = 2 14.05.
 
+        PoWER keeps its 5 best rollouts, not 10 (``n_best = 5``). A trial's reward varies by
+        about 0.015 (the glass, the liquid and the sensors differ per trial), and the best
+        rollouts of the whole search are the luckiest ones: ten of them hold the mean near old
+        lucky draws long after the search has moved on. Whole expansions of the tuning seeds
+        100-103 (24 new movements each, ``benchmarks/tune_pouring_expansion.py``, JSON
+        ``benchmarks/results/pouring_expansion_tuning_seeds100-103.json``): executions per
+        accepted movement 6.21 / 12.04 / 8.67 / 9.13 with 10 kept, 5.58 / 12.62 / 7.67 / 7.46
+        with 5 (GPR's fill error after expansion 0.009-0.010 l either way). The other settings
+        tried there did not help: 3 kept (seeds 102-103: 8.50 / 7.67), PoWER's h = 30 (9.33 /
+        8.08), the exploration scaled by the remaining error ``1 - R`` (``exploration_residual``
+        0.1: 8.08 / 9.12; 0.2: 8.71 / 10.58), the glass position explored twice as widely
+        (10.92 / 11.21), half as widely (8.50 / 7.88, spill after expansion up to 0.0036 l) or
+        not at all (10.79 / 8.71, spill 0.0056 l). A lower threshold buys executions with
+        accuracy: at 0.92 6.83 / 7.46 (fill error after expansion 0.015 / 0.013 l), at 0.90
+        5.79 / 6.83 (0.015 / 0.018 l), against 0.010 / 0.010 l at 0.95.
+
         Earlier protocol (ideal sensors, any-rollout acceptance, the plain search):
         the paper does not state its threshold. Measured with ``reproduce pouring
         --quick`` (seed 0, 6 new movements, 4 test queries, 2 workers): at
@@ -167,7 +183,7 @@ class PouringSpec(TaskSpec):
         from kinpractice.learn.structured import SEARCH_VARIANTS
 
         return StructuredSearchConfig(**{"threshold": 0.95, "max_executions": 40, **SEARCH_VARIANTS["informed"],
-                                         "weight_noise": 0.0, "stop_without_reward": 2, **overrides})
+                                         "weight_noise": 0.0, "stop_without_reward": 2, "n_best": 5, **overrides})
 
     def render(self, task, query, out, seed: int = 0, fps: float = 10.0, width: int = 640, height: int = 480):
         """The teacher's pour at ``query`` as a GIF; summary: frames, the scale's reading (litres), seconds."""

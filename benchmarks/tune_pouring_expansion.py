@@ -1,0 +1,141 @@
+"""Whole pouring expansions on tuning seeds, one per candidate search configuration; prints JSON.
+
+Single searches from a fixed database do not show what an expansion does (the design points an
+expansion leaves for last, where the GPR is least certain, are the ones a narrower search fails
+at), so candidates are compared here on the quantity the README reports: a whole
+``kinpractice reproduce pouring --seed S --add N`` run per (candidate, tuning seed), each with
+its own report folder ``OUT/CANDIDATE/seed-S``. A folder that holds a finished run is resumed
+(nothing is redone), so the script can be run once per seed in parallel and once more to
+collect everything.
+
+Reported per candidate and seed: accepted movements, executions per accepted movement, and the
+GPR's and LWR's fill error and spill at the test queries (simulator's truth) before and after
+the expansion; per candidate the mean over the seeds and, against the first candidate named,
+the paired difference of executions per accepted movement (95 % t-interval over the seeds).
+
+Usage::
+
+    python benchmarks/tune_pouring_expansion.py --out-dir runs/tune-expansion --seeds 102 103 \
+        --add 24 --candidates paper-0.95 paper-0.90 [--demos-dir runs/tune]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from kinpractice.experiments.pipeline import DATABASE_NAME, reproduce_structured
+from kinpractice.latent.paired import paired_difference
+from kinpractice.tasks.pouring.spec import PouringSpec
+
+#: name: overrides of the task's search configuration (``PouringSpec.search_config``).
+CANDIDATES = {
+    "paper-0.95": {"threshold": 0.95},
+    "paper-0.93": {"threshold": 0.93},
+    "paper-0.92": {"threshold": 0.92},
+    "paper-0.90": {"threshold": 0.90},
+    "residual-0.1": {"exploration_residual": 0.1},
+    "residual-0.2": {"exploration_residual": 0.2},
+    "query-xy-0.1": {"query_noise": (0.1, 0.1, 0.05)},
+    "query-xy-0.1-v-0.03": {"query_noise": (0.1, 0.1, 0.03)},
+    "query-xy-0.025": {"query_noise": (0.025, 0.025, 0.05)},
+    "query-xy-0": {"query_noise": (0.0, 0.0, 0.05)},
+    "h-30": {"power_h": 30.0},
+    "n-best-5": {"n_best": 5},
+    "n-best-3": {"n_best": 3},
+}
+EVALUATION_SEEDS = range(100)
+
+
+def _metrics(ev: dict) -> dict:
+    return {k: ev["mean"].get(k) for k in ("fill_error_l_true", "spill_l_true", "reward")}
+
+
+def run_one(name: str, seed: int, out_dir: Path, n_new: int, workers: int, demos: Path | None) -> dict:
+    spec = PouringSpec()
+    cfg = spec.search_config(**CANDIDATES[name])
+    folder = out_dir / name / f"seed-{seed}"
+    folder.parent.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    summary = reproduce_structured(spec, folder, n_new=n_new, seed=seed, method="gpr", config=cfg,
+                                   backend="process", workers=workers, demos_from=demos, quiet=True)
+    e = summary["expansion"]
+    lwr = summary["other_generalizers"]["lwr"]
+    return {
+        "candidate": name, "seed": seed, "overrides": CANDIDATES[name], "folder": str(folder),
+        "accepted": e["accepted"], "design_points": e["design_points"],
+        "total_executions": e["total_executions"], "executions_per_accepted": e["executions_per_accepted"],
+        "executions": [h["executions"] for h in e["history"]],
+        "test_queries": summary["sizes"]["test_queries"],
+        "gpr": {"before": _metrics(summary["before"]), "after": _metrics(summary["after"])},
+        "lwr": {"before": _metrics(lwr["before"]), "after": _metrics(lwr["after"])},
+        "wall_time_s": round(time.perf_counter() - t0, 1),
+    }
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out-dir", type=Path, required=True, help="folder of the report folders (created)")
+    ap.add_argument("--seeds", type=int, nargs="+", default=[102, 103], help="tuning seeds (>= 100)")
+    ap.add_argument("--add", type=int, default=24, help="new movements per expansion")
+    ap.add_argument("--candidates", nargs="+", choices=list(CANDIDATES), default=["paper-0.95", "paper-0.90"])
+    ap.add_argument("--demos-dir", type=Path, default=None,
+                    help="folder with tS/knowledge.db per seed S whose demonstrations are copied (saves recording)")
+    ap.add_argument("--workers", type=int, default=1)
+    ap.add_argument("--out", type=Path, default=None, help="also write the JSON here")
+    args = ap.parse_args(argv)
+    if any(s in EVALUATION_SEEDS for s in args.seeds):
+        print(f"error: tuning seeds must be >= 100 (0-99 are evaluation seeds), got {args.seeds}", file=sys.stderr)
+        return 2
+    args.out_dir.mkdir(parents=True, exist_ok=True)
+    runs = []
+    for name in args.candidates:
+        for seed in args.seeds:
+            demos = None
+            if args.demos_dir is not None and (args.demos_dir / f"t{seed}" / DATABASE_NAME).is_file():
+                demos = args.demos_dir / f"t{seed}" / DATABASE_NAME
+            runs.append(run_one(name, seed, args.out_dir, args.add, args.workers, demos))
+            r = runs[-1]
+            print(f"{name} seed {seed}: {r['accepted']}/{r['design_points']} accepted, "
+                  f"{r['executions_per_accepted']:.2f} executions per accepted, GPR after "
+                  f"{r['gpr']['after']['fill_error_l_true']:.4f} l / {r['gpr']['after']['spill_l_true']:.4f} l",
+                  file=sys.stderr)
+    per = {}
+    ref = args.candidates[0]
+    for name in args.candidates:
+        rs = [r for r in runs if r["candidate"] == name]
+        epa = np.array([r["executions_per_accepted"] for r in rs])
+        per[name] = {
+            "executions_per_accepted": {"mean": float(epa.mean()), "std": float(epa.std(ddof=1)) if len(epa) > 1 else 0.0,
+                                        "per_seed": epa.tolist()},
+            "accepted": [r["accepted"] for r in rs],
+            "gpr_after_fill_error_l_true": [r["gpr"]["after"]["fill_error_l_true"] for r in rs],
+            "gpr_after_spill_l_true": [r["gpr"]["after"]["spill_l_true"] for r in rs],
+            "lwr_after_fill_error_l_true": [r["lwr"]["after"]["fill_error_l_true"] for r in rs],
+            "lwr_after_spill_l_true": [r["lwr"]["after"]["spill_l_true"] for r in rs],
+        }
+        if name != ref and len(rs) > 1:
+            base = np.array([r["executions_per_accepted"] for r in runs if r["candidate"] == ref])
+            per[name]["paired_minus_" + ref] = paired_difference(epa, base)
+    out = {
+        "what": "whole pouring expansions per candidate search configuration on tuning seeds",
+        "command": "python benchmarks/tune_pouring_expansion.py " + " ".join(sys.argv[1:] if argv is None else argv),
+        "protocol": {"sensors": PouringSpec.sensors, "acceptance": PouringSpec().search_config().acceptance,
+                     "generalizer": PouringSpec().generalizer_options("gpr"), "new_movements": args.add},
+        "candidates": per,
+        "runs": runs,
+    }
+    text = json.dumps(out, indent=1)
+    print(text)
+    if args.out is not None:
+        args.out.write_text(text + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
