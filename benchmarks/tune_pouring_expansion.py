@@ -16,7 +16,9 @@ the paired difference of executions per accepted movement (95 % t-interval over 
 Usage::
 
     python benchmarks/tune_pouring_expansion.py --out-dir runs/tune-expansion --seeds 102 103 \
-        --add 24 --candidates paper-0.95 paper-0.90 [--demos-dir runs/tune]
+        --add 24 --candidates n-best-10 n-best-5 [--demos-dir runs/tune]
+    python benchmarks/tune_pouring_expansion.py --out-dir runs/tune-expansion --seeds 100 101 102 103 \
+        --candidates n-best-10 n-best-5 ... --collect   # only read the finished folders
 """
 
 from __future__ import annotations
@@ -24,7 +26,6 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -33,21 +34,21 @@ from kinpractice.experiments.pipeline import DATABASE_NAME, reproduce_structured
 from kinpractice.latent.paired import paired_difference
 from kinpractice.tasks.pouring.spec import PouringSpec
 
-#: name: overrides of the task's search configuration (``PouringSpec.search_config``).
+#: name: overrides of the task's search configuration (``PouringSpec.search_config``). Every
+#: candidate names PoWER's kept rollouts, so a name means the same search whatever the task's default.
 CANDIDATES = {
-    "paper-0.95": {"threshold": 0.95},
-    "paper-0.93": {"threshold": 0.93},
-    "paper-0.92": {"threshold": 0.92},
-    "paper-0.90": {"threshold": 0.90},
-    "residual-0.1": {"exploration_residual": 0.1},
-    "residual-0.2": {"exploration_residual": 0.2},
-    "query-xy-0.1": {"query_noise": (0.1, 0.1, 0.05)},
-    "query-xy-0.1-v-0.03": {"query_noise": (0.1, 0.1, 0.03)},
-    "query-xy-0.025": {"query_noise": (0.025, 0.025, 0.05)},
-    "query-xy-0": {"query_noise": (0.0, 0.0, 0.05)},
-    "h-30": {"power_h": 30.0},
+    "n-best-10": {"n_best": 10},
     "n-best-5": {"n_best": 5},
     "n-best-3": {"n_best": 3},
+    "threshold-0.92": {"n_best": 10, "threshold": 0.92},
+    "threshold-0.90": {"n_best": 10, "threshold": 0.90},
+    "h-30": {"n_best": 10, "power_h": 30.0},
+    "residual-0.1": {"n_best": 10, "exploration_residual": 0.1},
+    "residual-0.2": {"n_best": 10, "exploration_residual": 0.2},
+    "query-xy-0.1": {"n_best": 10, "query_noise": (0.1, 0.1, 0.05)},
+    "query-xy-0.1-v-0.03": {"n_best": 10, "query_noise": (0.1, 0.1, 0.03)},
+    "query-xy-0.025": {"n_best": 10, "query_noise": (0.025, 0.025, 0.05)},
+    "query-xy-0": {"n_best": 10, "query_noise": (0.0, 0.0, 0.05)},
 }
 EVALUATION_SEEDS = range(100)
 
@@ -61,9 +62,12 @@ def run_one(name: str, seed: int, out_dir: Path, n_new: int, workers: int, demos
     cfg = spec.search_config(**CANDIDATES[name])
     folder = out_dir / name / f"seed-{seed}"
     folder.parent.mkdir(parents=True, exist_ok=True)
-    t0 = time.perf_counter()
     summary = reproduce_structured(spec, folder, n_new=n_new, seed=seed, method="gpr", config=cfg,
                                    backend="process", workers=workers, demos_from=demos, quiet=True)
+    return row(name, seed, folder, summary)
+
+
+def row(name: str, seed: int, folder: Path, summary: dict) -> dict:
     e = summary["expansion"]
     lwr = summary["other_generalizers"]["lwr"]
     return {
@@ -74,7 +78,8 @@ def run_one(name: str, seed: int, out_dir: Path, n_new: int, workers: int, demos
         "test_queries": summary["sizes"]["test_queries"],
         "gpr": {"before": _metrics(summary["before"]), "after": _metrics(summary["after"])},
         "lwr": {"before": _metrics(lwr["before"]), "after": _metrics(lwr["after"])},
-        "wall_time_s": round(time.perf_counter() - t0, 1),
+        "search": summary["search"],
+        "wall_time_s": summary["wall_time_s"],
     }
 
 
@@ -83,11 +88,13 @@ def main(argv=None) -> int:
     ap.add_argument("--out-dir", type=Path, required=True, help="folder of the report folders (created)")
     ap.add_argument("--seeds", type=int, nargs="+", default=[102, 103], help="tuning seeds (>= 100)")
     ap.add_argument("--add", type=int, default=24, help="new movements per expansion")
-    ap.add_argument("--candidates", nargs="+", choices=list(CANDIDATES), default=["paper-0.95", "paper-0.90"])
+    ap.add_argument("--candidates", nargs="+", choices=list(CANDIDATES), default=["n-best-10", "n-best-5"])
     ap.add_argument("--demos-dir", type=Path, default=None,
                     help="folder with tS/knowledge.db per seed S whose demonstrations are copied (saves recording)")
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--out", type=Path, default=None, help="also write the JSON here")
+    ap.add_argument("--collect", action="store_true",
+                    help="run nothing; report the finished (candidate, seed) folders under --out-dir")
     args = ap.parse_args(argv)
     if any(s in EVALUATION_SEEDS for s in args.seeds):
         print(f"error: tuning seeds must be >= 100 (0-99 are evaluation seeds), got {args.seeds}", file=sys.stderr)
@@ -96,6 +103,11 @@ def main(argv=None) -> int:
     runs = []
     for name in args.candidates:
         for seed in args.seeds:
+            folder = args.out_dir / name / f"seed-{seed}"
+            if args.collect:
+                if (folder / "summary.json").is_file():
+                    runs.append(row(name, seed, folder, json.loads((folder / "summary.json").read_text())))
+                continue
             demos = None
             if args.demos_dir is not None and (args.demos_dir / f"t{seed}" / DATABASE_NAME).is_file():
                 demos = args.demos_dir / f"t{seed}" / DATABASE_NAME
@@ -109,6 +121,8 @@ def main(argv=None) -> int:
     ref = args.candidates[0]
     for name in args.candidates:
         rs = [r for r in runs if r["candidate"] == name]
+        if not rs:
+            continue
         epa = np.array([r["executions_per_accepted"] for r in rs])
         per[name] = {
             "executions_per_accepted": {"mean": float(epa.mean()), "std": float(epa.std(ddof=1)) if len(epa) > 1 else 0.0,
@@ -119,9 +133,12 @@ def main(argv=None) -> int:
             "lwr_after_fill_error_l_true": [r["lwr"]["after"]["fill_error_l_true"] for r in rs],
             "lwr_after_spill_l_true": [r["lwr"]["after"]["spill_l_true"] for r in rs],
         }
-        if name != ref and len(rs) > 1:
-            base = np.array([r["executions_per_accepted"] for r in runs if r["candidate"] == ref])
-            per[name]["paired_minus_" + ref] = paired_difference(epa, base)
+        base = {r["seed"]: r["executions_per_accepted"] for r in runs if r["candidate"] == ref}
+        both = [r for r in rs if r["seed"] in base]
+        if name != ref and len(both) > 1:
+            per[name]["paired_minus_" + ref] = {
+                "seeds": [r["seed"] for r in both],
+                **paired_difference([r["executions_per_accepted"] for r in both], [base[r["seed"]] for r in both])}
     out = {
         "what": "whole pouring expansions per candidate search configuration on tuning seeds",
         "command": "python benchmarks/tune_pouring_expansion.py " + " ".join(sys.argv[1:] if argv is None else argv),

@@ -213,6 +213,26 @@ def test_a_tasks_generalizer_options_reach_the_fit(demo_db):
     assert all(v <= 1e-3 * (1 + 1e-9) for v in noise_default.values())
 
 
+def test_the_plain_search_takes_nothing_from_the_tasks_tuning():
+    import argparse
+
+    from kinpractice.commands.practice import search_config
+    from kinpractice.learn import StructuredSearchConfig
+    from kinpractice.tasks.pouring.spec import PouringSpec
+
+    def cfg(search):
+        return search_config(PouringSpec(), argparse.Namespace(max_executions=None, threshold=None, acceptance=None,
+                                                               search=search))
+
+    library, informed, plain = StructuredSearchConfig(), cfg(None), cfg("plain")
+    assert (informed.n_best, informed.weight_noise, informed.power_h, informed.order) == (5, 0.0, 10.0, "certain-first")
+    for name in ("n_rollouts", "n_best", "query_noise", "goal_noise", "duration_noise", "weight_noise", "power_h",
+                 "order", "uncertainty_scaled"):
+        assert getattr(plain, name) == getattr(library, name), name
+    # The task's threshold, budget and acceptance hold for every variant.
+    assert (plain.threshold, plain.max_executions, plain.acceptance) == (0.95, 40, "paper")
+
+
 def test_generalizer_options_that_do_not_fit_are_refused():
     with pytest.raises(ValueError, match="do not fit the 'lwr' generalizer"):
         make_generalizer("lwr", {"noise_level_bounds": (0.1, 1.0)})

@@ -275,7 +275,7 @@ def _summary(experiment, task, seed, method, quick, n_new, cfg, n_demos, test_qu
         "units": {"reward": "1", **experiment.metric_units},
         "sizes": {"demonstrations": n_demos, "new_query_points": int(n_new), "test_queries": len(test_queries)},
         "search": {"threshold": cfg.threshold, "max_executions": cfg.max_executions, "n_rollouts": cfg.n_rollouts,
-                   "acceptance": cfg.acceptance, "jerk_tolerance": cfg.jerk_tolerance,
+                   "n_best": cfg.n_best, "acceptance": cfg.acceptance, "jerk_tolerance": cfg.jerk_tolerance,
                    "max_reference_rms_rad": cfg.max_reference_rms_rad, "power_h": cfg.power_h,
                    "uncertainty_scaled": cfg.uncertainty_scaled, "order": cfg.order,
                    "query_noise": np.asarray(cfg.query_noise, dtype=float).tolist(),
