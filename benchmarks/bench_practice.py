@@ -358,7 +358,7 @@ def main(argv=None) -> int:
                   "tune_factors": args.tune_factors},
         "search": {"threshold": cfg.threshold, "max_executions": cfg.max_executions, "method": args.method,
                    "acceptance": cfg.acceptance, "power_h": cfg.power_h, "uncertainty_scaled": cfg.uncertainty_scaled,
-                   "order": cfg.order, "baseline_weight_noise": args.baseline_weight_noise},
+                   "order": cfg.order, "n_best": cfg.n_best, "baseline_weight_noise": args.baseline_weight_noise},
         "sensors": experiment.sensor_description(experiment.make_task()),
         "tuning": tuned,
         "aggregate": aggregate(runs, cfg.max_executions),
