@@ -173,12 +173,16 @@ class StructuredSearchConfig:
         uncertainty_cap]``, where ``R_e`` is the reward of the latest
         evaluation (step 1 or 5), the execution of the mean the epoch explores
         around (None: constant exploration). ``1 - R`` measures how far that
-        movement is from solving the task, and a step as large as the
-        remaining error reaches the solution most often: the ``*_noise``
-        values are the exploration for a movement at ``1 - R =
-        exploration_residual``, and once an update has brought the mean close,
-        the next rollouts stay close instead of scattering as far as the
-        first epoch's did.
+        movement is from solving the task, and the idea is a step as large as
+        the remaining error: the ``*_noise`` values are the exploration for a
+        movement at ``1 - R = exploration_residual``, and once an update has
+        brought the mean close, the next rollouts stay close instead of
+        scattering as far as the first epoch's did. Measured on pouring
+        (whole expansions of tuning seeds 102 and 103,
+        ``benchmarks/tune_pouring_expansion.py``) it did not help: 0.1 gave
+        8.08 / 9.12 executions per accepted movement, 0.2 8.71 / 10.58,
+        constant exploration 8.67 / 9.12; there the trial-to-trial noise of
+        the reward, not the step size, limits the search.
     order : {"sequence", "certain-first"}
         In which order :func:`~kinpractice.learn.expansion.expand_database`
         practises the design points (the set stays the uniform design):

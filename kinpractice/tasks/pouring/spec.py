@@ -157,8 +157,9 @@ class PouringSpec(TaskSpec):
         lucky draws long after the search has moved on. Whole expansions of the tuning seeds
         100-103 (24 new movements each, ``benchmarks/tune_pouring_expansion.py``, JSON
         ``benchmarks/results/pouring_expansion_tuning_seeds100-103.json``): executions per
-        accepted movement 6.21 / 12.04 / 8.67 / 9.13 with 10 kept, 5.58 / 12.62 / 7.67 / 7.46
-        with 5 (GPR's fill error after expansion 0.009-0.010 l either way). The other settings
+        accepted movement 6.21 / 12.04 / 8.67 / 9.12 with 10 kept, 5.58 / 12.62 / 7.67 / 7.46
+        with 5 (paired -0.68 [-2.18, +0.83], not significant; GPR's fill error after expansion
+        0.008-0.010 l either way). The other settings
         tried there did not help: 3 kept (seeds 102-103: 8.50 / 7.67), PoWER's h = 30 (9.33 /
         8.08), the exploration scaled by the remaining error ``1 - R`` (``exploration_residual``
         0.1: 8.08 / 9.12; 0.2: 8.71 / 10.58), the glass position explored twice as widely
