@@ -49,6 +49,9 @@ CANDIDATES = {
     "query-xy-0.1-v-0.03": {"n_best": 10, "query_noise": (0.1, 0.1, 0.03)},
     "query-xy-0.025": {"n_best": 10, "query_noise": (0.025, 0.025, 0.05)},
     "query-xy-0": {"n_best": 10, "query_noise": (0.0, 0.0, 0.05)},
+    "close-2-0.05": {"n_best": 5, "n_rollouts_close": 2, "close_margin": 0.05},
+    "close-2-0.10": {"n_best": 5, "n_rollouts_close": 2, "close_margin": 0.10},
+    "K3": {"n_best": 5, "n_rollouts": 3},
 }
 EVALUATION_SEEDS = range(100)
 

@@ -491,3 +491,30 @@ def test_search_with_some_reward_does_not_give_up(gpr):
 def test_stop_without_reward_is_validated():
     with pytest.raises(ValueError, match="stop_without_reward"):
         StructuredSearchConfig(stop_without_reward=0).validate()
+
+
+@pytest.mark.parametrize("margin", [0.06, 1.0])
+def test_an_epoch_close_to_the_threshold_explores_with_fewer_rollouts(grid_demos, margin):
+    gpr = GPRGeneralizer().fit(GRID, grid_demos)
+    epochs: list[int] = []
+    cfg = StructuredSearchConfig(threshold=0.999, max_executions=30, n_rollouts_close=2, close_margin=margin)
+    res = structured_search(TASK, gpr, np.array([0.42, 0.47]), config=cfg, seed=5, backend="serial",
+                            callback=lambda info: epochs.append(info["executions"]))
+    # Each epoch runs its rollouts plus the evaluation of step 5; the rollouts are 2 when the
+    # evaluation before the epoch scored within the margin of the threshold, otherwise 4 (the
+    # budget's last epoch takes what is left).
+    close = np.array(res.evaluation_rewards[: len(epochs)]) >= 0.999 - margin
+    used, expected = 1, []
+    for c in close:
+        expected.append(min(2 if c else 4, 30 - used - 1) + 1)
+        used += expected[-1]
+    np.testing.assert_array_equal(np.diff([1] + epochs), expected)
+    assert res.executions == used and 30 - used < 3  # too few left for two rollouts and an evaluation
+    if margin == 1.0:
+        assert close.all()
+    else:
+        assert close.any() and not close.all()
+    with pytest.raises(ValueError, match="n_rollouts_close"):
+        StructuredSearchConfig(n_rollouts_close=1).validate()
+    with pytest.raises(ValueError, match="close_margin"):
+        StructuredSearchConfig(close_margin=-0.1).validate()

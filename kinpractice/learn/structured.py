@@ -183,6 +183,16 @@ class StructuredSearchConfig:
         8.08 / 9.12 executions per accepted movement, 0.2 8.71 / 10.58,
         constant exploration 8.67 / 9.12; there the trial-to-trial noise of
         the reward, not the step size, limits the search.
+    n_rollouts_close : int or None
+        ``K`` of an epoch whose mean is already close to the threshold: when the
+        latest evaluation (step 1 or 5) scored ``R >= threshold - close_margin``,
+        the epoch explores with this many rollouts instead of ``n_rollouts``
+        (None: always ``n_rollouts``). Close to the threshold, whether the next
+        evaluation passes depends on one noisy trial more than on how far the
+        epoch moved the mean, and the rollouts that move it cost as much as the
+        evaluation that can accept it.
+    close_margin : float
+        How far below the threshold an evaluation counts as close (reward units).
     order : {"sequence", "certain-first"}
         In which order :func:`~kinpractice.learn.expansion.expand_database`
         practises the design points (the set stays the uniform design):
@@ -224,6 +234,8 @@ class StructuredSearchConfig:
     uncertainty_floor: float = 0.25
     uncertainty_cap: float = 2.0
     exploration_residual: float | None = None
+    n_rollouts_close: int | None = None
+    close_margin: float = 0.05
     order: str = "sequence"
     stop_without_reward: int | None = None
 
@@ -257,6 +269,11 @@ class StructuredSearchConfig:
         v = self.exploration_residual
         if v is not None and not (np.isfinite(v) and 0.0 < v <= 1.0):
             raise ValueError(f"exploration_residual must be None or in (0, 1] (a reward gap 1 - R), got {v!r}")
+        v = self.n_rollouts_close
+        if v is not None and (int(v) != v or v < 2):
+            raise ValueError(f"n_rollouts_close must be None or an integer >= 2 (PI^2 compares rollouts), got {v!r}")
+        if not (np.isfinite(self.close_margin) and 0.0 <= self.close_margin <= 1.0):
+            raise ValueError(f"close_margin must be in [0, 1] (a reward difference), got {self.close_margin!r}")
         if self.order not in PRACTICE_ORDERS:
             raise ValueError(f"order must be one of {PRACTICE_ORDERS}, got {self.order!r}")
         v = self.stop_without_reward
@@ -664,8 +681,11 @@ def _search(task, gen, q_target, cfg, seed, runner, callback) -> SearchResult:
     epoch = 0
     while True:
         remaining = cfg.max_executions - len(rewards)
+        n_k = cfg.n_rollouts
+        if cfg.n_rollouts_close is not None and evaluations[-1] >= cfg.threshold - cfg.close_margin:
+            n_k = cfg.n_rollouts_close
         # An epoch needs at least two rollouts (PI^2 compares them) plus the evaluation of step 5.
-        k = min(cfg.n_rollouts, remaining - 1)
+        k = min(n_k, remaining - 1)
         if k < 2:
             return result(False, epoch)
         epoch += 1
