@@ -52,6 +52,7 @@ CANDIDATES = {
     "close-2-0.05": {"n_best": 5, "n_rollouts_close": 2, "close_margin": 0.05},
     "close-2-0.10": {"n_best": 5, "n_rollouts_close": 2, "close_margin": 0.10},
     "K3": {"n_best": 5, "n_rollouts": 3},
+    "query-x-0.02": {"n_best": 5, "query_noise": (0.02, 0.05, 0.05)},
 }
 EVALUATION_SEEDS = range(100)
 
