@@ -53,6 +53,9 @@ CANDIDATES = {
     "close-2-0.10": {"n_best": 5, "n_rollouts_close": 2, "close_margin": 0.10},
     "K3": {"n_best": 5, "n_rollouts": 3},
     "query-x-0.02": {"n_best": 5, "query_noise": (0.02, 0.05, 0.05)},
+    "query-x-0.02-close-2": {"n_best": 5, "query_noise": (0.02, 0.05, 0.05), "n_rollouts_close": 2,
+                             "close_margin": 0.05},
+    "reward-model": {"n_best": 5, "evaluation": "reward-model"},
 }
 EVALUATION_SEEDS = range(100)
 

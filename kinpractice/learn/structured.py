@@ -64,13 +64,16 @@ import numpy as np
 from kinpractice.learn.backends import BACKENDS, make_backend, rollout_seed
 from kinpractice.learn.pi2 import PI2, phase_basis
 from kinpractice.learn.power import PoWER
+from kinpractice.learn.reward_model import evaluation_query
 from kinpractice.primitives import DMP
 
-__all__ = ["ACCEPTANCE_MODES", "PRACTICE_ORDERS", "SEARCH_VARIANTS", "StructuredSearchConfig", "SearchResult", "mean_squared_jerk", "structured_search",
+__all__ = ["ACCEPTANCE_MODES", "EVALUATION_MODES", "PRACTICE_ORDERS", "SEARCH_VARIANTS", "StructuredSearchConfig", "SearchResult", "mean_squared_jerk", "structured_search",
            "trajectory_costs"]
 
 #: How a search may accept a movement (see the module docstring).
 ACCEPTANCE_MODES = ("paper", "any-rollout")
+#: Which query step 5 evaluates (``StructuredSearchConfig.evaluation``).
+EVALUATION_MODES = ("power-mean", "reward-model")
 #: In which order an expansion practises its design points (``StructuredSearchConfig.order``).
 PRACTICE_ORDERS = ("sequence", "certain-first")
 
@@ -193,6 +196,21 @@ class StructuredSearchConfig:
         evaluation that can accept it.
     close_margin : float
         How far below the threshold an evaluation counts as close (reward units).
+    evaluation : {"power-mean", "reward-model"}
+        The query of the movement step 5 evaluates: "power-mean", PoWER's mean
+        (the paper); "reward-model", the query within ``model_radius``
+        exploration stds of PoWER's mean where a Gaussian-process model of the
+        search's rewards so far over the explored query gives the highest
+        probability that one execution reaches the threshold
+        (:func:`~kinpractice.learn.reward_model.evaluation_query`). The goal and
+        duration offsets and the weights stay PoWER's and PI^2's either way, and
+        the evaluation is told to PoWER like any execution.
+    reward_noise : float
+        With "reward-model": the std of one execution's reward from trial to
+        trial that the model assumes (reward units).
+    model_radius : float
+        With "reward-model": half-width of the region searched around PoWER's
+        mean, in exploration stds per query dimension.
     order : {"sequence", "certain-first"}
         In which order :func:`~kinpractice.learn.expansion.expand_database`
         practises the design points (the set stays the uniform design):
@@ -236,6 +254,9 @@ class StructuredSearchConfig:
     exploration_residual: float | None = None
     n_rollouts_close: int | None = None
     close_margin: float = 0.05
+    evaluation: str = "power-mean"
+    reward_noise: float = 0.02
+    model_radius: float = 2.0
     order: str = "sequence"
     stop_without_reward: int | None = None
 
@@ -274,6 +295,12 @@ class StructuredSearchConfig:
             raise ValueError(f"n_rollouts_close must be None or an integer >= 2 (PI^2 compares rollouts), got {v!r}")
         if not (np.isfinite(self.close_margin) and 0.0 <= self.close_margin <= 1.0):
             raise ValueError(f"close_margin must be in [0, 1] (a reward difference), got {self.close_margin!r}")
+        if self.evaluation not in EVALUATION_MODES:
+            raise ValueError(f"evaluation must be one of {EVALUATION_MODES}, got {self.evaluation!r}")
+        for name in ("reward_noise", "model_radius"):
+            v = getattr(self, name)
+            if not (np.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be a positive number, got {v!r}")
         if self.order not in PRACTICE_ORDERS:
             raise ValueError(f"order must be one of {PRACTICE_ORDERS}, got {self.order!r}")
         v = self.stop_without_reward
@@ -582,6 +609,7 @@ def _search(task, gen, q_target, cfg, seed, runner, callback) -> SearchResult:
             scale = float(np.clip(float(rel) / max(typical, 1e-12), cfg.uncertainty_floor, cfg.uncertainty_cap))
 
     rewards: list[float] = []
+    executed_u: list[np.ndarray] = []
     evaluations: list[float] = []
     best: dict[str, Any] = {}
     shape_rejections = [0]
@@ -618,6 +646,7 @@ def _search(task, gen, q_target, cfg, seed, runner, callback) -> SearchResult:
         if not np.isfinite(r) or r < 0 or r > 1:
             raise ValueError(f"task {task.name!r} returned reward {r!r}; terminal rewards must be in [0, 1]")
         rewards.append(r)
+        executed_u.append(np.asarray(q_found, dtype=float))
         if not best or r > best["reward"]:
             best.clear()
             best.update(reward=r, movement=movement, outcome=outcome, query_found=q_found, seed=job_seed)
@@ -666,6 +695,9 @@ def _search(task, gen, q_target, cfg, seed, runner, callback) -> SearchResult:
     psi, phase = phase_basis(template.centers, template.widths, template.alpha_x, cfg.n_steps)
     pi2 = PI2(np.zeros((dof, layout.n_basis)), scale * cfg.weight_noise * rms_w, psi, phase, rng=rng,
               h=cfg.pi2_h, decay=cfg.pi2_decay)
+
+    # Its own stream, so that the reward model's candidates leave the exploration's draws as they are.
+    model_rng = np.random.default_rng(np.random.SeedSequence(seed).spawn(1)[0])
 
     corr_factor = _noise_correlation_factor(layout.n_basis, cfg.weight_noise_correlation)
     # The forcing term at s = 0 is g_0^T w (normalized activations): an offset there is a step in
@@ -742,6 +774,9 @@ def _search(task, gen, q_target, cfg, seed, runner, callback) -> SearchResult:
         # Step 5.
         mean = power.mean
         u_star = np.clip(mean[:m], 0.0, 1.0)
+        if cfg.evaluation == "reward-model":
+            u_star, _ = evaluation_query(np.array(executed_u), rewards, mean[:m], power.sigma[:m], cfg.threshold,
+                                         model_rng, noise=cfg.reward_noise, radius=cfg.model_radius)
         p_star, _ = gen.predict_parameters(space.denormalize(u_star))
         sw, stau, sg = layout.split(p_star)
         tau_star = max(stau + mean[m + dof], cfg.min_duration)
