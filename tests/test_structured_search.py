@@ -518,3 +518,21 @@ def test_an_epoch_close_to_the_threshold_explores_with_fewer_rollouts(grid_demos
         StructuredSearchConfig(n_rollouts_close=1).validate()
     with pytest.raises(ValueError, match="close_margin"):
         StructuredSearchConfig(close_margin=-0.1).validate()
+
+
+def test_step_5_can_evaluate_where_the_reward_model_is_most_likely_to_pass(grid_demos):
+    gpr = GPRGeneralizer().fit(GRID, grid_demos)
+    q = np.array([0.42, 0.47])
+    base = dict(threshold=0.999, max_executions=16)
+    plain = structured_search(TASK, gpr, q, config=StructuredSearchConfig(**base), seed=5, backend="serial")
+    cfg = StructuredSearchConfig(**base, evaluation="reward-model")
+    model = structured_search(TASK, gpr, q, config=cfg, seed=5, backend="serial")
+    again = structured_search(TASK, gpr, q, config=cfg, seed=5, backend="serial")
+    assert model.rewards == again.rewards  # deterministic
+    # The first epoch explores with the same draws; only the evaluation of step 5 moves.
+    assert model.rewards[:5] == plain.rewards[:5]
+    assert model.rewards[5] != plain.rewards[5]
+    with pytest.raises(ValueError, match="evaluation"):
+        StructuredSearchConfig(evaluation="best").validate()
+    with pytest.raises(ValueError, match="reward_noise"):
+        StructuredSearchConfig(reward_noise=0.0).validate()

@@ -5,12 +5,10 @@ lies among them: it cannot step past its best rollout along a slope, and under t
 noise its best rollouts are also its luckiest. :func:`evaluation_query` instead fits a Gaussian
 process to the rewards of every execution of the search so far, as a function of the query
 each was generated from, and picks the query, within a few exploration stds of PoWER's mean,
-where the model gives the highest probability that one more execution reaches the threshold:
-
-    P(R >= threshold) = Phi((mu(u) - threshold) / s(u)),
-
-with ``mu`` and ``s`` the model's predictive mean and std of one execution's reward (the trial
-noise included). The kernel is fixed, not fitted (a search has 5-40 executions, too few for a
+where the model's predictive mean of the reward is highest: where the executions around it,
+taken together, say the movement is best. (Not where the probability of reaching the threshold
+is highest: while the model's mean lies below the threshold everywhere, that probability grows
+with the model's uncertainty and leads to the edge of the trust region, away from the data.) The kernel is fixed, not fitted (a search has 5-40 executions, too few for a
 marginal likelihood to settle its hyper-parameters), and is written in units of the search's
 exploration std, so it means the same for any task:
 
@@ -49,7 +47,7 @@ def evaluation_query(
     trend: float = 0.0,
     n_candidates: int = 512,
 ) -> tuple[np.ndarray, float]:
-    """The query most likely to give ``R >= threshold``, and that probability.
+    """The query of the highest predicted reward, and the model's probability that it reaches ``threshold``.
 
     Parameters
     ----------
@@ -80,7 +78,8 @@ def evaluation_query(
     Returns
     -------
     (ndarray of shape (m,), float)
-        The chosen normalized query (clipped to [0, 1]) and the model's probability there.
+        The chosen normalized query (clipped to [0, 1]) and the model's probability
+        ``Phi((mu - threshold) / s)`` there (``s`` includes the trial noise).
     """
     u = np.atleast_2d(np.asarray(queries, dtype=float))
     r = np.asarray(rewards, dtype=float)
@@ -109,6 +108,5 @@ def evaluation_query(
     inside = np.all(np.abs(to_z(u)) <= radius, axis=1)
     candidates = np.clip(np.vstack([c[None], u[inside], c + box]), 0.0, 1.0)
     mu, sd = gp.predict(to_z(candidates), return_std=True)
-    p = norm.cdf((mu + level - threshold) / np.maximum(sd, 1e-12))
-    best = int(np.argmax(p))
-    return candidates[best].copy(), float(p[best])
+    best = int(np.argmax(mu))
+    return candidates[best].copy(), float(norm.cdf((mu[best] + level - threshold) / max(sd[best], 1e-12)))

@@ -200,8 +200,7 @@ class StructuredSearchConfig:
         The query of the movement step 5 evaluates: "power-mean", PoWER's mean
         (the paper); "reward-model", the query within ``model_radius``
         exploration stds of PoWER's mean where a Gaussian-process model of the
-        search's rewards so far over the explored query gives the highest
-        probability that one execution reaches the threshold
+        search's rewards so far over the explored query predicts the highest reward
         (:func:`~kinpractice.learn.reward_model.evaluation_query`). The goal and
         duration offsets and the weights stay PoWER's and PI^2's either way, and
         the evaluation is told to PoWER like any execution.
