@@ -56,6 +56,8 @@ CANDIDATES = {
     "query-x-0.02-close-2": {"n_best": 5, "query_noise": (0.02, 0.05, 0.05), "n_rollouts_close": 2,
                              "close_margin": 0.05},
     "reward-model": {"n_best": 5, "evaluation": "reward-model"},
+    "threshold-0.92-n-best-5": {"n_best": 5, "threshold": 0.92},
+    "threshold-0.90-n-best-5": {"n_best": 5, "threshold": 0.90},
 }
 EVALUATION_SEEDS = range(100)
 
