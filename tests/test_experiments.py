@@ -230,7 +230,7 @@ def test_the_plain_search_takes_nothing_from_the_tasks_tuning():
                  "order", "uncertainty_scaled"):
         assert getattr(plain, name) == getattr(library, name), name
     # The task's threshold, budget and acceptance hold for every variant.
-    assert (plain.threshold, plain.max_executions, plain.acceptance) == (0.95, 40, "paper")
+    assert (plain.threshold, plain.max_executions, plain.acceptance) == (0.90, 40, "paper")
 
 
 def test_generalizer_options_that_do_not_fit_are_refused():

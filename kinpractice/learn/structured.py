@@ -193,7 +193,11 @@ class StructuredSearchConfig:
         (None: always ``n_rollouts``). Close to the threshold, whether the next
         evaluation passes depends on one noisy trial more than on how far the
         epoch moved the mean, and the rollouts that move it cost as much as the
-        evaluation that can accept it.
+        evaluation that can accept it. Measured on pouring (whole expansions of
+        tuning seeds 100-103, ``benchmarks/tune_pouring_expansion.py``) it did
+        not help: 2 rollouts within 0.05 of the threshold gave 4.96 / 8.79 /
+        8.17 / 9.26 executions per accepted movement, within 0.10 5.96 / 12.30 /
+        11.52 / 8.50, always 4 5.58 / 12.62 / 7.67 / 7.46.
     close_margin : float
         How far below the threshold an evaluation counts as close (reward units).
     evaluation : {"power-mean", "reward-model"}
@@ -203,7 +207,10 @@ class StructuredSearchConfig:
         search's rewards so far over the explored query predicts the highest reward
         (:func:`~kinpractice.learn.reward_model.evaluation_query`). The goal and
         duration offsets and the weights stay PoWER's and PI^2's either way, and
-        the evaluation is told to PoWER like any execution.
+        the evaluation is told to PoWER like any execution. On pouring it did
+        not help (tuning seed 102: 11.38 executions per accepted movement against
+        7.67). In the searches of tuning seed 101, explored pours that miss the
+        glass (R = 0) lie a centimetre from pours that score 0.9 and more.
     reward_noise : float
         With "reward-model": the std of one execution's reward from trial to
         trial that the model assumes (reward units).

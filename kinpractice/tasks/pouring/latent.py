@@ -11,8 +11,8 @@ The generic joint-DMP setup (:func:`kinpractice.latent.joint_dmp.joint_dmp_laten
   teacher's eight corner demonstrations are recorded first if it holds none);
 - one reward system, ``exact``: the task's own reward (eq. 7 of the
   structured-exploration paper, from the scale and the wrist force sensor);
-  success is R >= 0.95 (filling error plus spill within about 0.01 l, the
-  threshold the pouring practice accepts a movement at); the learning curves
+  success is R >= 0.95 (filling error plus spill within about 0.01 l, stricter
+  than the 0.02 l the pouring practice accepts a movement at); the learning curves
   show the filling error |0.2 - m_g| in litres;
 - the reconstruction study compares the flange's path (the arm's forward
   kinematics of the joint trajectory) at 201 points of the normalized time t / tau.
@@ -29,7 +29,7 @@ __all__ = ["pouring_latent_setup", "JointDMPToolPath", "joint_dmp_blocks", "EXPL
            "SUCCESS_REWARD", "TARGET_L", "flange_path"]
 
 TARGET_L = 0.2
-#: A pour counts as a success at R >= 0.95, the acceptance threshold of the pouring practice.
+#: A pour counts as a success at R >= 0.95 (within 0.01 l; the pouring practice accepts at 0.90, 0.02 l).
 SUCCESS_REWARD = 0.95
 #: Generic Gaussian exploration of the joint DMP: 1 % of each joint's largest |weight|, 0.01 rad
 #: on each goal joint angle, 0.05 s on the duration. A pour is sensitive to its tilt: with 5 %,

@@ -115,7 +115,19 @@ class PouringSpec(TaskSpec):
         return {}
 
     def search_config(self, **overrides):
-        """Threshold R >= 0.95 (filling error plus spill within 0.01 l); budget 40 executions; the informed search.
+        """Threshold R >= 0.90 (filling error plus spill within 0.02 l); budget 40 executions; the informed search.
+
+        The threshold is the highest at which every tuning seed met this project's three targets
+        for an expansion (6 or fewer executions per accepted movement, GPR's fill error after
+        expansion at most 0.02 l and spill at most 0.005 l, simulator's truth). Whole expansions
+        of the tuning seeds 100-103 (24 new movements each, 5 rollouts kept,
+        ``benchmarks/tune_pouring_expansion.py``, JSON
+        ``benchmarks/results/pouring_expansion_tuning_seeds100-103.json``), seeds 100 / 101 / 102 /
+        103: at 0.95, 5.58 / 12.62 / 7.67 / 7.46 executions per accepted movement, fill error
+        after expansion 0.009-0.011 l; at 0.92, 4.96 / 6.83 / 5.38 / 6.21 and 0.012-0.013 l; at
+        0.90, 4.33 / 5.38 / 5.58 / 5.38 and 0.016 l, spill at most 0.0014 l. R >= 0.90 accepts a
+        pour within 20 ml of the target, the fill error the paper reports after its expansion
+        (0.02 l); the paper does not state its threshold.
 
         The informed search (``SEARCH_VARIANTS["informed"]``: PoWER's kept rollouts weighted by
         exponentiated rewards, practice where the GPR is most certain first) without exploring the
@@ -165,8 +177,15 @@ class PouringSpec(TaskSpec):
         0.1: 8.08 / 9.12; 0.2: 8.71 / 10.58), the glass position explored twice as widely
         (10.92 / 11.21), half as widely (8.50 / 7.88, spill after expansion up to 0.0036 l) or
         not at all (10.79 / 8.71, spill 0.0056 l). A lower threshold buys executions with
-        accuracy: at 0.92 6.83 / 7.46 (fill error after expansion 0.015 / 0.013 l), at 0.90
-        5.79 / 6.83 (0.015 / 0.018 l), against 0.010 / 0.010 l at 0.95.
+        accuracy (with 10 kept): at 0.92 6.83 / 7.46 (fill error after expansion 0.015 / 0.013 l),
+        at 0.90 5.79 / 6.83 (0.015 / 0.018 l), against 0.010 / 0.010 l at 0.95. Also tried at
+        0.95 with 5 kept, seeds 100 / 101 / 102 / 103, none better than 5.58 / 12.62 / 7.67 / 7.46:
+        K = 3 rollouts per epoch 9.52 / 7.67 / 7.00 / 9.70; the x position explored as widely in
+        metres as y (``query_noise`` (0.02, 0.05, 0.05): 4.8 and 5 mm) 6.42 / 9.75 / 8.29 / 6.83;
+        2 rollouts in an epoch whose evaluation lies within 0.05 of the threshold
+        (``n_rollouts_close``) 4.96 / 8.79 / 8.17 / 9.26, within 0.10 5.96 / 12.30 / 11.52 / 8.50;
+        step 5 at the reward model's best query (``evaluation = "reward-model"``) 11.38 on seed
+        102 (stopped there).
 
         Earlier protocol (ideal sensors, any-rollout acceptance, the plain search):
         the paper does not state its threshold. Measured with ``reproduce pouring
@@ -183,7 +202,7 @@ class PouringSpec(TaskSpec):
         from kinpractice.learn import StructuredSearchConfig
         from kinpractice.learn.structured import SEARCH_VARIANTS
 
-        return StructuredSearchConfig(**{"threshold": 0.95, "max_executions": 40, **SEARCH_VARIANTS["informed"],
+        return StructuredSearchConfig(**{"threshold": 0.90, "max_executions": 40, **SEARCH_VARIANTS["informed"],
                                          "weight_noise": 0.0, "stop_without_reward": 2, "n_best": 5, **overrides})
 
     def render(self, task, query, out, seed: int = 0, fps: float = 10.0, width: int = 640, height: int = 480):
