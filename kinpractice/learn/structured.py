@@ -210,7 +210,7 @@ class StructuredSearchConfig:
         the evaluation is told to PoWER like any execution. On pouring it did
         not help (tuning seed 102: 11.38 executions per accepted movement against
         7.67). In the searches of tuning seed 101, explored pours that miss the
-        glass (R = 0) lie a centimetre from pours that score 0.9 and more.
+        glass (R = 0) lie 1.5-2.5 cm from pours that score 0.9 and more.
     reward_noise : float
         With "reward-model": the std of one execution's reward from trial to
         trial that the model assumes (reward units).
