@@ -536,3 +536,24 @@ def test_step_5_can_evaluate_where_the_reward_model_is_most_likely_to_pass(grid_
         StructuredSearchConfig(evaluation="best").validate()
     with pytest.raises(ValueError, match="reward_noise"):
         StructuredSearchConfig(reward_noise=0.0).validate()
+
+
+def test_a_reading_above_its_limit_keeps_a_movement_from_being_accepted(grid_demos):
+    gpr = GPRGeneralizer().fit(GRID, grid_demos)
+    q = np.array([0.42, 0.47])
+    base = dict(threshold=0.9, max_executions=30)
+    free = structured_search(TASK, gpr, q, config=StructuredSearchConfig(**base), seed=5, backend="serial")
+    assert free.accepted and free.limit_rejections == 0
+    # A bound just below what the freely accepted movement read: that movement is refused, the
+    # search goes on, and whatever it accepts instead reads within the bound.
+    bound = 0.999 * free.outcome.measurements["distance_m"]
+    cfg = StructuredSearchConfig(**base, reading_limits={"distance_m": bound})
+    held = structured_search(TASK, gpr, q, config=cfg, seed=5, backend="serial")
+    assert held.limit_rejections >= 1 and held.executions > free.executions
+    if held.accepted:
+        assert held.outcome.measurements["distance_m"] <= bound and held.reward >= 0.9
+    with pytest.raises(ValueError, match="does not read"):
+        structured_search(TASK, gpr, q, config=StructuredSearchConfig(**base, reading_limits={"spill_l": 0.005}),
+                          seed=5, backend="serial")
+    with pytest.raises(ValueError, match="not the simulator's truth"):
+        StructuredSearchConfig(reading_limits={"spill_l_true": 0.005}).validate()

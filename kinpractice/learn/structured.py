@@ -200,6 +200,14 @@ class StructuredSearchConfig:
         11.52 / 8.50, always 4 5.58 / 12.62 / 7.67 / 7.46.
     close_margin : float
         How far below the threshold an evaluation counts as close (reward units).
+    reading_limits : dict of str to float, or None
+        Upper bounds on an accepted execution's sensor readings
+        (``Outcome.measurements``), e.g. ``{"spill_l": 0.005}``: a movement that
+        reaches the threshold but reads more than a bound is not accepted and
+        the search goes on. The reward weighs its parts together (pouring's
+        eq. 7 takes 0.02 l of spill as it takes 0.02 l of fill error); a limit
+        asks for one part on its own. Readings only: the simulator's ground
+        truth (keys ending in ``_true``) is not the learner's to see.
     evaluation : {"power-mean", "reward-model"}
         The query of the movement step 5 evaluates: "power-mean", PoWER's mean
         (the paper); "reward-model", the query within ``model_radius``
@@ -260,6 +268,7 @@ class StructuredSearchConfig:
     exploration_residual: float | None = None
     n_rollouts_close: int | None = None
     close_margin: float = 0.05
+    reading_limits: dict | None = None
     evaluation: str = "power-mean"
     reward_noise: float = 0.02
     model_radius: float = 2.0
@@ -301,6 +310,14 @@ class StructuredSearchConfig:
             raise ValueError(f"n_rollouts_close must be None or an integer >= 2 (PI^2 compares rollouts), got {v!r}")
         if not (np.isfinite(self.close_margin) and 0.0 <= self.close_margin <= 1.0):
             raise ValueError(f"close_margin must be in [0, 1] (a reward difference), got {self.close_margin!r}")
+        if self.reading_limits is not None:
+            if not isinstance(self.reading_limits, dict):
+                raise ValueError(f"reading_limits must be None or a dict of reading name to bound, got {self.reading_limits!r}")
+            for name, bound in self.reading_limits.items():
+                if not isinstance(name, str) or name.endswith("_true"):
+                    raise ValueError(f"reading_limits must name sensor readings, not the simulator's truth, got {name!r}")
+                if not np.isfinite(bound):
+                    raise ValueError(f"reading_limits[{name!r}] must be a finite number, got {bound!r}")
         if self.evaluation not in EVALUATION_MODES:
             raise ValueError(f"evaluation must be one of {EVALUATION_MODES}, got {self.evaluation!r}")
         for name in ("reward_noise", "model_radius"):
@@ -377,6 +394,9 @@ class SearchResult:
     shape_rejections : int
         Executions that reached the threshold but were not accepted because
         the movement was not similar to the database (jerk or distance).
+    limit_rejections : int
+        Executions that reached the threshold but read more than a bound of
+        ``reading_limits``.
     exploration_scale : float
         Factor the configured exploration was multiplied by (1 unless
         ``uncertainty_scaled``).
@@ -402,6 +422,7 @@ class SearchResult:
     jerk_limit: float = float("inf")
     reference_rms_rad: float = float("nan")
     shape_rejections: int = 0
+    limit_rejections: int = 0
     exploration_scale: float = 1.0
     residual_scales: list = field(default_factory=list)
 
@@ -619,6 +640,7 @@ def _search(task, gen, q_target, cfg, seed, runner, callback) -> SearchResult:
     evaluations: list[float] = []
     best: dict[str, Any] = {}
     shape_rejections = [0]
+    limit_rejections = [0]
     residual_scales: list[float] = []
     if cfg.jerk_tolerance is None:
         jerk_limit = float("inf")
@@ -634,11 +656,23 @@ def _search(task, gen, q_target, cfg, seed, runner, callback) -> SearchResult:
         rms = float(np.sqrt(np.mean(np.sum((np.asarray(y_grid) - y_ref) ** 2, axis=1))))
         return mean_squared_jerk(movement), rms
 
+    def within_limits(outcome) -> bool:
+        for name, bound in (cfg.reading_limits or {}).items():
+            if name not in outcome.measurements:
+                raise ValueError(f"reading_limits names {name!r}, which task {task.name!r} does not read "
+                                 f"(it reads: {', '.join(sorted(outcome.measurements)) or 'nothing'})")
+            if not outcome.measurements[name] <= bound:
+                return False
+        return True
+
     def similar(jerk: float, rms: float) -> bool:
         return jerk <= jerk_limit and (cfg.max_reference_rms_rad is None or rms <= cfg.max_reference_rms_rad)
 
     def accept(movement, outcome, q_found, job_seed, reward, y_grid=None) -> bool:
-        """Accept a movement that reached the threshold if it is similar to the database."""
+        """Accept a movement that reached the threshold if it is similar to the database and reads within the limits."""
+        if not within_limits(outcome):
+            limit_rejections[0] += 1
+            return False
         jerk, rms = shape(movement, y_grid)
         if not similar(jerk, rms):
             shape_rejections[0] += 1
@@ -679,6 +713,7 @@ def _search(task, gen, q_target, cfg, seed, runner, callback) -> SearchResult:
             jerk_limit=float(jerk_limit),
             reference_rms_rad=float(best["reference_rms_rad"]),
             shape_rejections=int(shape_rejections[0]),
+            limit_rejections=int(limit_rejections[0]),
             exploration_scale=float(scale),
             residual_scales=list(residual_scales),
         )
