@@ -127,7 +127,9 @@ class PouringSpec(TaskSpec):
         after expansion 0.009-0.011 l; at 0.92, 4.96 / 6.83 / 5.38 / 6.21 and 0.012-0.013 l; at
         0.90, 4.33 / 5.38 / 5.58 / 5.38 and 0.016 l, spill at most 0.0014 l. R >= 0.90 accepts a
         pour within 20 ml of the target, the fill error the paper reports after its expansion
-        (0.02 l); the paper does not state its threshold.
+        (0.02 l); the paper does not state its threshold. Bounding the spill an accepted pour
+        may read (``reading_limits = {"spill_l": 0.005}``) on top of it gave 4.33 / 6.83 / 5.79 /
+        5.38 (fill 0.015-0.017 l, spill at most 0.0009 l) and is not on.
 
         The informed search (``SEARCH_VARIANTS["informed"]``: PoWER's kept rollouts weighted by
         exponentiated rewards, practice where the GPR is most certain first) without exploring the
