@@ -557,3 +557,5 @@ def test_a_reading_above_its_limit_keeps_a_movement_from_being_accepted(grid_dem
                           seed=5, backend="serial")
     with pytest.raises(ValueError, match="not the simulator's truth"):
         StructuredSearchConfig(reading_limits={"spill_l_true": 0.005}).validate()
+    with pytest.raises(ValueError, match="finite number"):
+        StructuredSearchConfig(reading_limits={"spill_l": "5 ml"}).validate()

@@ -316,7 +316,7 @@ class StructuredSearchConfig:
             for name, bound in self.reading_limits.items():
                 if not isinstance(name, str) or name.endswith("_true"):
                     raise ValueError(f"reading_limits must name sensor readings, not the simulator's truth, got {name!r}")
-                if not np.isfinite(bound):
+                if not (isinstance(bound, (int, float)) and np.isfinite(bound)):
                     raise ValueError(f"reading_limits[{name!r}] must be a finite number, got {bound!r}")
         if self.evaluation not in EVALUATION_MODES:
             raise ValueError(f"evaluation must be one of {EVALUATION_MODES}, got {self.evaluation!r}")
