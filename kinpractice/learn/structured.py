@@ -738,7 +738,8 @@ def _search(task, gen, q_target, cfg, seed, runner, callback) -> SearchResult:
               h=cfg.pi2_h, decay=cfg.pi2_decay)
 
     # Its own stream, so that the reward model's candidates leave the exploration's draws as they are.
-    model_rng = np.random.default_rng(np.random.SeedSequence(seed).spawn(1)[0])
+    model_rng = (np.random.default_rng(np.random.SeedSequence(seed).spawn(1)[0])
+                 if cfg.evaluation == "reward-model" else None)
 
     corr_factor = _noise_correlation_factor(layout.n_basis, cfg.weight_noise_correlation)
     # The forcing term at s = 0 is g_0^T w (normalized activations): an offset there is a step in
