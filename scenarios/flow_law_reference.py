@@ -9,8 +9,9 @@ pose after every physics step is the schedule every reference is driven along:
 - ``granular`` (``--granular ML ...``): the hollow compound pybullet bottle of the task's shape
   filled with rigid frictionless spheres (:func:`~kinpractice.tasks.pouring.flow_reference.particle_bottle_pour`),
   the earlier kind of all-particle reference, kept to show why it cannot calibrate a liquid's law;
-- ``model``: the reduced model (flat free surface + orifice law) on the same tilts, at the
-  task's C_d and at the C_d fitted to the fluid (least mean RMS of poured volume over the three fills).
+- ``model``: the reduced model (flat free surface + orifice law) on the same tilts: the task's
+  law C_d(V) = C_1 (V / 1 l)^k, the law fitted to the fluid (least mean RMS of poured volume over
+  the fills) and the best constant C_d.
 
 Compared per fill: RMS of poured volume over the pour, onset (5 ml poured), time to 0.2 l.
 The fluid's own discharge coefficient through a sharp-edged hole of the neck's radius
@@ -63,6 +64,8 @@ def main(argv=None) -> int:
     ap.add_argument("--spread", nargs="*", default=[], choices=("seed+1", "d0x1.2", "iter8", "d0x0.8"),
                     help="the fluid reference's own spread at the first volume: another seed, a coarser or finer "
                     "lattice, twice the solver iterations")
+    ap.add_argument("--query-xy", type=float, nargs=2, default=None, metavar=("X", "Y"),
+                    help="where the glass stands, metres (default: the (x_min, y_min) corner); give each its own --work")
     ap.add_argument("--work", type=Path, default=Path("flow-law-work"))
     ap.add_argument("--out", type=Path, default=Path("benchmarks/results/flow_law_reference.json"))
     ap.add_argument("--plot", type=Path, default=Path("benchmarks/results/flow_law_reference.png"))
@@ -75,8 +78,8 @@ def main(argv=None) -> int:
 
     args.work.mkdir(parents=True, exist_ok=True)
     task = PouringTask()
-    corner = (task.config.x_range_m[0], task.config.y_range_m[0])
-    task_cd = task.config.discharge_coefficient
+    corner = (task.config.x_range_m[0], task.config.y_range_m[0]) if args.query_xy is None else tuple(args.query_xy)
+    task_law = (task.config.discharge_coefficient, task.config.discharge_volume_exponent)
     settings = FluidSettings(spacing_m=args.spacing)
     paths, fluids, granular = {}, {}, {}
     for v in args.volumes:
@@ -112,19 +115,24 @@ def main(argv=None) -> int:
     cases = [{**fluids[k], "volume_l": paths[k].volume_l} for k in fluids]
     fit = fr.fit_discharge_coefficient(cases)
     best = fit["best"]
+    law_fit = fr.fit_discharge_law(cases)
+    best_law = law_fit["best"]
 
-    def compare(ref, path, cd):
-        mod = fr.model_pour(ref["tilt_every_step_rad"], path.volume_l, path.time_step_s, cd,
+    def compare(ref, path, law):
+        c1, k = (law, 0.0) if np.isscalar(law) else law
+        mod = fr.model_pour(ref["tilt_every_step_rad"], path.volume_l, path.time_step_s, c1, volume_exponent=k,
                             initial_tilt_rad=ref["initial_tilt_rad"])
         return fr.compare_pours(ref["time_s"], ref["poured_l"], mod[ref["sample_step"]]), mod
 
     result = {
         "command": "python scenarios/flow_law_reference.py " + " ".join(sys.argv[1:] if argv is None else argv),
-        "query_xy_m": list(corner), "seed": args.seed, "task_discharge_coefficient": task_cd,
+        "query_xy_m": list(corner), "seed": args.seed, "task_discharge_law": {"coefficient": task_law[0], "volume_exponent": task_law[1]},
         "fluid_settings": {k: getattr(settings, k) for k in settings.__dataclass_fields__},
         "onset_l": fr.ONSET_L, "target_l": fr.TARGET_L,
         "fit": {"best_discharge_coefficient": best, "per_volume_best": dict(zip(fluids, fit["per_case_best"])),
-                "grid": fit["grid"], "mean_rms_l": fit["mean_rms_l"]},
+                "grid": fit["grid"], "mean_rms_l": fit["mean_rms_l"],
+                "law": {"coefficient": best_law[0], "volume_exponent": best_law[1], "mean_rms_l": law_fit["mean_rms_l"],
+                        "per_volume_rms_l": dict(zip(fluids, law_fit["per_case_rms_l"]))}},
         "volumes": {},
     }
     curves = {}
@@ -135,17 +143,20 @@ def main(argv=None) -> int:
         ref = fluids[k]
         row["fluid"] = {"particles": ref["particles"], "cpu_s": ref["cpu_s"], "final_poured_l": ref["poured_l"][-1],
                         "lost_while_settling_l": ref["lost_while_settling_l"]}
-        row["model_task_cd_vs_fluid"], mod_task = compare(ref, path, task_cd)
+        row["model_task_law_vs_fluid"], mod_task = compare(ref, path, task_law)
+        row["model_fitted_law_vs_fluid"], _ = compare(ref, path, best_law)
         row["model_fitted_cd_vs_fluid"], mod_fit = compare(ref, path, best)
+        row["model_cd_0.4_vs_fluid"], mod_old = compare(ref, path, 0.4)
         curves[k] = {"t": ref["time_s"], "fluid": ref["poured_l"], "model_task": mod_task[ref["sample_step"]].tolist(),
-                     "model_fit": mod_fit[ref["sample_step"]].tolist(), "tilt_deg": np.degrees(ref["tilt_rad"]).tolist()}
+                     "model_fit": mod_fit[ref["sample_step"]].tolist(), "model_0.4": mod_old[ref["sample_step"]].tolist(),
+                     "tilt_deg": np.degrees(ref["tilt_rad"]).tolist()}
         for (gk, unit_ml), g in granular.items():
             if gk != k:
                 continue
             name = f"granular_{unit_ml:g}ml"
             row[name] = {"particles": g["particles"], "cpu_s": g["cpu_s"], "final_poured_l": g["poured_l"][-1],
                          "sphere_volume_ml": unit_ml}
-            row[f"model_task_cd_vs_{name}"], _ = compare(g, path, task_cd)
+            row[f"model_task_law_vs_{name}"], _ = compare(g, path, task_law)
             curves[k][name] = (g["time_s"], g["poured_l"])
         result["volumes"][k] = row
     if spread:
@@ -174,7 +185,8 @@ def main(argv=None) -> int:
     tmp.replace(args.out)
     print(json.dumps({k: {m: {q: r[m][q] for q in ("rms_l", "onset_difference_s", "t_target_difference_s")}
                           for m in r if m.startswith("model_")} for k, r in result["volumes"].items()}, indent=1))
-    print(f"fitted C_d {best} (task {task_cd}); per volume {fit['per_case_best']}")
+    print(f"fitted law C_1 {best_law[0]}, k {best_law[1]} (task {task_law}); "
+          f"best constant C_d {best}, per volume {fit['per_case_best']}")
     if args.plot is not None:
         _plot(curves, result, args.plot)
     if args.store_test_reference is not None:
@@ -190,14 +202,16 @@ def _plot(curves, result, out: Path) -> None:
 
     keys = list(curves)
     fig, axes = plt.subplots(1, len(keys), figsize=(5 * len(keys), 4), squeeze=False)
-    best, task_cd = result["fit"]["best_discharge_coefficient"], result["task_discharge_coefficient"]
+    best = result["fit"]["best_discharge_coefficient"]
+    c1, k_exp = result["task_discharge_law"]["coefficient"], result["task_discharge_law"]["volume_exponent"]
     for ax, k in zip(axes[0], keys):
         c = curves[k]
         ax.plot(c["t"], np.asarray(c["fluid"]) * 1e3, "k-", lw=2, label="fluid reference (PBF)")
         for name in [n for n in c if n.startswith("fluid_")]:
             ax.plot(c["t"][:len(c[name])], np.asarray(c[name]) * 1e3, "k:", lw=1, label=f"fluid, {name[6:]}")
-        ax.plot(c["t"], np.asarray(c["model_task"]) * 1e3, "C0-", label=f"orifice law, C_d {task_cd:g}")
-        ax.plot(c["t"], np.asarray(c["model_fit"]) * 1e3, "C1--", label=f"orifice law, C_d {best:g} (fitted)")
+        ax.plot(c["t"], np.asarray(c["model_task"]) * 1e3, "C0-", label=f"task's law, C_d = {c1:g} (V / 1 l)^{k_exp:g}")
+        ax.plot(c["t"], np.asarray(c["model_fit"]) * 1e3, "C1--", label=f"best constant C_d {best:g}")
+        ax.plot(c["t"], np.asarray(c["model_0.4"]) * 1e3, "C2:", label="constant C_d 0.4")
         for name in [n for n in c if n.startswith("granular_")]:
             gt, gp = c[name]
             ax.plot(gt, np.asarray(gp) * 1e3, "-.", label=f"rigid {name[9:]} spheres (pybullet)")
@@ -219,7 +233,8 @@ def _store_test_reference(paths, fluids, result, out: Path, every: int = 12) -> 
     """The teacher's tilt (every step, as the model needs it) and the fluid's poured volume at 20 Hz."""
     data = {"about": "fluid (position-based) reference of the task's bottle under the teacher's pours; "
                      "written by scenarios/flow_law_reference.py --store-test-reference",
-            "fit": {"best_discharge_coefficient": result["fit"]["best_discharge_coefficient"]},
+            "fit": {"best_discharge_coefficient": result["fit"]["best_discharge_coefficient"],
+                    "law": {q: result["fit"]["law"][q] for q in ("coefficient", "volume_exponent")}},
             "fluid_settings": result["fluid_settings"], "cases": {}}
     for k, path in paths.items():
         ref = fluids[k]

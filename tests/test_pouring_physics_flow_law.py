@@ -5,8 +5,10 @@ The stored reference (``tests/data/flow_law_reference.json``, written by
 teacher's demonstrated pour in the task's scene (the bottle's tilt after every physics
 step) and the poured volume of a position-based liquid (:mod:`kinpractice.tasks.pouring.fluid_reference`)
 filling the task's bottle (body, shoulder, neck) driven along it. The reduced model, fed
-the same tilts at the task's C_d, must stay within its measured distance from it plus
-the reference's own spread (``TOLERANCES`` below, measured by the scenario).
+the same tilts with the task's flow law (calibrated on these three fills), must stay within
+its measured distance from it plus the reference's own spread (``TOLERANCES`` below,
+measured by the scenario), and so must it on two fills, a glass position and a seed it was
+not calibrated on (``tests/data/flow_law_heldout.json``).
 
 The position-based liquid itself is checked against hydrostatics at a coarse lattice: it
 levels out, holds what the bottle holds below its lip, conserves its particles.
@@ -32,30 +34,31 @@ def stored():
     return json.loads(DATA.read_text())
 
 
+def _compare(case, coefficient: float, exponent: float) -> dict:
+    mod = fr.model_pour(case["tilt_every_step_rad"], case["volume_l"], case["time_step_s"], coefficient,
+                        volume_exponent=exponent, initial_tilt_rad=case["initial_tilt_rad"])
+    return fr.compare_pours(case["time_s"], case["poured_l"], mod[case["sample_step"]])
+
+
+TASK_LAW = (PouringConfig().discharge_coefficient, PouringConfig().discharge_volume_exponent)
+
+
 @pytest.fixture(scope="module")
 def comparisons(stored):
-    cd = PouringConfig().discharge_coefficient
-    out = {}
-    for key, case in stored["cases"].items():
-        mod = fr.model_pour(case["tilt_every_step_rad"], case["volume_l"], case["time_step_s"], cd,
-                            initial_tilt_rad=case["initial_tilt_rad"])
-        out[key] = fr.compare_pours(case["time_s"], case["poured_l"], mod[case["sample_step"]])
-    return out
+    return {key: _compare(case, *TASK_LAW) for key, case in stored["cases"].items()}
 
 
-# How far the law (C_d 0.4) is from the fluid reference at each fill, measured by
-# scenarios/flow_law_reference.py (benchmarks/results/flow_law_reference.json,
-# "model_task_cd_vs_fluid": RMS 60.6 / 18.9 / 8.8 ml, onset -0.55 / -0.15 / -0.25 s, final
-# +80.9 / +16.4 / -23.3 ml at 0.3 / 0.65 / 1.0 l, on these 20 Hz samples), plus the
-# reference's own spread at 0.3 l ("fluid_spread": another seed 0.7 ml RMS, twice the
-# iterations 0.8 ml, 6 -> 5 -> 4 mm lattice 3.8 and 2.5 ml RMS, onset 0.08 s, final 5.4 and
-# 4.1 ml), rounded up to 5 ml RMS, 0.1 s and 10 ml. The law is far from the liquid at 0.3 l:
-# no single C_d fits the three fills (best 0.17 / 0.33 / 0.43), so these bounds say what
-# the law's error is and keep it from growing, they do not say it is small.
+# How far the task's law (C_d = 0.47 (V / 1 l)^0.69) is from the fluid reference at each fill,
+# on these 20 Hz samples: RMS 9.0 / 7.5 / 7.1 ml, onset -0.35 / -0.10 / -0.25 s, final -10.3 /
+# -19.6 / -13.0 ml at 0.3 / 0.65 / 1.0 l; plus the reference's own spread at 0.3 l
+# ("fluid_spread" of benchmarks/results/flow_law_reference.json: another seed 0.7 ml RMS, twice
+# the iterations 0.8 ml, 6 -> 5 -> 4 mm lattice 3.8 and 2.5 ml RMS, onset 0.08 s, final 5.4 and
+# 4.1 ml), rounded up to 5 ml RMS, 0.1 s and 10 ml. A constant C_d cannot meet them: the best
+# one (0.33) is 46 ml RMS off at 0.3 l, the former 0.4 61 ml.
 TOLERANCES = {  # fill: (RMS l, |onset difference| s, |final difference| l)
-    "0.3": (0.066, 0.65, 0.091),
-    "0.65": (0.024, 0.25, 0.027),
-    "1": (0.014, 0.35, 0.034),
+    "0.3": (0.014, 0.45, 0.021),
+    "0.65": (0.013, 0.20, 0.030),
+    "1": (0.013, 0.35, 0.024),
 }
 
 
@@ -82,17 +85,22 @@ def test_reduced_model_pours_like_the_fluid_reference(comparisons, key):
     assert abs(c["final_difference_l"]) <= final, c
 
 
-@pytest.mark.parametrize("factor", [0.5, 2.0])
-def test_the_comparison_tells_a_wrong_discharge_coefficient(stored, factor):
-    """Half or twice the task's C_d breaks the RMS bound at some fill: the check is not blind to C_d."""
-    cd = factor * PouringConfig().discharge_coefficient
-    over = []
-    for key, case in stored["cases"].items():
-        mod = fr.model_pour(case["tilt_every_step_rad"], case["volume_l"], case["time_step_s"], cd,
-                            initial_tilt_rad=case["initial_tilt_rad"])
-        c = fr.compare_pours(case["time_s"], case["poured_l"], mod[case["sample_step"]])
-        over.append(c["rms_l"] > TOLERANCES[key][0])
+@pytest.mark.parametrize("law", [(0.5, 1.0), (2.0, 1.0), (None, 0.0)], ids=["half C_1", "twice C_1", "constant"])
+def test_the_comparison_tells_a_wrong_flow_law(stored, law):
+    """Half or twice the task's C_1, or the best constant C_d, breaks the RMS bound at some fill:
+    the check is not blind to the law."""
+    factor, exponent_factor = law
+    if factor is None:
+        coefficient, exponent = stored["fit"]["best_discharge_coefficient"], 0.0
+    else:
+        coefficient, exponent = factor * TASK_LAW[0], exponent_factor * TASK_LAW[1]
+    over = [_compare(case, coefficient, exponent)["rms_l"] > TOLERANCES[key][0] for key, case in stored["cases"].items()]
     assert any(over)
+
+
+def test_the_task_law_is_the_one_fitted_to_the_reference(stored):
+    fit = stored["fit"]["law"]
+    assert (fit["coefficient"], fit["volume_exponent"]) == pytest.approx(TASK_LAW)
 
 
 def _fluid(deg: float, steps: int = 120, d0: float = 0.008, volume_l: float = 0.3):

@@ -7,6 +7,7 @@ from kinpractice.tasks.pouring.liquid import (
     BottleShape,
     ReducedLiquid,
     capacity_below_lip_l,
+    discharge_coefficient_at,
     free_surface_level_m,
     lip_height_m,
     volume_below_m3,
@@ -101,3 +102,27 @@ def test_validation_messages():
         ReducedLiquid(SHAPE, 0.5, unit_volume_l=0.0)
     with pytest.raises(ValueError, match="dt must be"):
         ReducedLiquid(SHAPE, 0.5).step(1.0, 0.0)
+    with pytest.raises(ValueError, match="discharge_volume_exponent must be in"):
+        ReducedLiquid(SHAPE, 0.5, discharge_volume_exponent=-0.5)
+
+
+def test_discharge_coefficient_falls_as_the_bottle_empties():
+    """C_d(V) = C_1 (V / 1 l)^k: C_1 at a litre, lower with less left, capped at 1, none when empty."""
+    assert discharge_coefficient_at(1.0, 0.47, 0.69) == pytest.approx(0.47)
+    assert discharge_coefficient_at(0.3, 0.47, 0.69) == pytest.approx(0.47 * 0.3**0.69)
+    assert discharge_coefficient_at(0.3, 0.47, 0.0) == pytest.approx(0.47)
+    assert discharge_coefficient_at(50.0, 0.47, 0.69) == 1.0
+    assert discharge_coefficient_at(0.0, 0.47, 0.69) == 0.0
+
+
+def test_the_flow_law_is_orifice_flow_at_the_volume_left():
+    """One step with the law releases what the constant-C_d law at C_d(V) releases at the same tilt and fill."""
+    theta = np.radians(110.0)
+    for volume_l in (0.35, 0.8):
+        law = ReducedLiquid(SHAPE, volume_l, unit_volume_l=1e-5, discharge_coefficient=0.47, discharge_volume_exponent=0.69)
+        const = ReducedLiquid(SHAPE, volume_l, unit_volume_l=1e-5,
+                              discharge_coefficient=discharge_coefficient_at(law.continuous_volume_l, 0.47, 0.69),
+                              discharge_volume_exponent=0.0)
+        law.step(theta, DT)
+        const.step(theta, DT)
+        assert law.last_flow_m3_s > 0 and law.last_flow_m3_s == pytest.approx(const.last_flow_m3_s, rel=1e-12)

@@ -114,7 +114,7 @@ def test_liquid_lookups_give_the_same_bits_as_the_numpy_expressions():
         depth = level - (-x * np.sin(theta) + shape.mouth_z_m * np.cos(theta))
         wet = depth > 0.0
         flux = chord_dx * np.sqrt(2.0 * lq.GRAVITY_M_S2 * np.where(wet, depth, 0.0))
-        q, xs, weights, speed = lq.mouth_outflow(shape, theta, level)
+        q, xs, weights, speed = lq.mouth_outflow(shape, theta, level, 0.4)
         assert q == float(0.4 * flux.sum())
         np.testing.assert_array_equal(xs, x)
         if q > 0:
@@ -122,7 +122,7 @@ def test_liquid_lookups_give_the_same_bits_as_the_numpy_expressions():
             assert speed == q / float(chord_dx[wet].sum())
     # The cached quadrature is shared: nobody may write into it.
     with pytest.raises(ValueError):
-        lq.mouth_outflow(shape, 2.0, 0.2)[1][0] = 0.0
+        lq.mouth_outflow(shape, 2.0, 0.2, 0.4)[1][0] = 0.0
 
 
 def test_unloading_the_renderer_stays_inside_its_own_client():

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from kinpractice.tasks.pouring.liquid import DISCHARGE_COEFFICIENT, DISCHARGE_VOLUME_EXPONENT
 from kinpractice.tasks.pouring.teacher import PourScript
 
 TARGET_L = 0.2
@@ -37,9 +38,10 @@ class PouringConfig:
     lip_above_rim_m: float = 0.05
     lip_behind_centre_m: float = 0.02
     unit_volume_l: float = 0.002
-    #: C_d of the bottle's orifice law (:mod:`~kinpractice.tasks.pouring.liquid`); the flow-law
-    #: reference (``scenarios/flow_law_reference.py``) measures how well it fits.
-    discharge_coefficient: float = 0.4
+    #: C_1 and k of the bottle's flow law C_d(V) = C_1 (V / 1 l)^k (:mod:`~kinpractice.tasks.pouring.liquid`),
+    #: calibrated on the all-particle bottle of ``scenarios/flow_law_reference.py``.
+    discharge_coefficient: float = DISCHARGE_COEFFICIENT
+    discharge_volume_exponent: float = DISCHARGE_VOLUME_EXPONENT
     timestep_s: float = 1.0 / 240.0
     #: Constraint-solver iterations per step. The arm's motor, weld and contact rows take about 1 %
     #: of a rollout's stepping per iteration (callgrind); 50 -> 20 made rollouts ~30 % cheaper to step

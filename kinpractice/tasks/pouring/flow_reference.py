@@ -12,8 +12,8 @@ Three pieces, used by ``scenarios/flow_law_reference.py`` and the flow-law tests
   of the bottle's inside has left).
 - :func:`model_pour`: the reduced model (:class:`~kinpractice.tasks.pouring.liquid.ReducedLiquid`)
   along a tilt sequence; :func:`compare_pours` puts numbers on the difference (RMS of the
-  poured volume over the pour, onset, time to 0.2 l) and :func:`fit_discharge_coefficient`
-  finds the C_d that fits best.
+  poured volume over the pour, onset, time to 0.2 l); :func:`fit_discharge_coefficient`
+  finds the constant C_d that fits best and :func:`fit_discharge_law` the law C_d(V) = C_1 (V / 1 l)^k.
 
 Poured volume is "left the bottle" in both, litres, against the path's time in seconds.
 """
@@ -24,7 +24,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from kinpractice.tasks.pouring.liquid import BottleShape, ReducedLiquid
+from kinpractice.tasks.pouring.liquid import (
+    DISCHARGE_COEFFICIENT,
+    DISCHARGE_VOLUME_EXPONENT,
+    BottleShape,
+    ReducedLiquid,
+)
 
 #: Poured volume that marks the onset of a pour, litres (5 ml: a few particles of the reference).
 ONSET_L = 0.005
@@ -187,15 +192,18 @@ def particle_bottle_pour(path: BottlePath, unit_volume_l: float = 0.001, seed: i
         p.disconnect(client)
 
 
-def model_pour(tilt_rad, volume_l: float, time_step_s: float, discharge_coefficient: float = 0.4, *,
-               shape: BottleShape = BottleShape(), unit_volume_l: float = 1e-4, initial_tilt_rad: float | None = None):
+def model_pour(tilt_rad, volume_l: float, time_step_s: float, discharge_coefficient: float = DISCHARGE_COEFFICIENT,
+               *, volume_exponent: float = DISCHARGE_VOLUME_EXPONENT, shape: BottleShape = BottleShape(),
+               unit_volume_l: float = 1e-4, initial_tilt_rad: float | None = None):
     """Poured litres after each step of the reduced model fed the tilt sequence (the tilt read before each step).
+
+    The flow law is C_d(V) = ``discharge_coefficient`` (V / 1 l)^``volume_exponent``; exponent 0 is a constant C_d.
 
     ``tilt_rad[k]`` is the tilt after step k; the model's step k sees the tilt after step k - 1
     (``initial_tilt_rad`` for the first, default ``tilt_rad[0]``), as the scene's pre-step does.
     A fine unit (0.1 ml) keeps the curve free of the task's 2 ml steps.
     """
-    liquid = ReducedLiquid(shape, volume_l, unit_volume_l, discharge_coefficient)
+    liquid = ReducedLiquid(shape, volume_l, unit_volume_l, discharge_coefficient, volume_exponent)
     tilts = np.asarray(tilt_rad, dtype=float)
     seen = np.concatenate([[tilts[0] if initial_tilt_rad is None else initial_tilt_rad], tilts[:-1]])
     out = np.empty(len(tilts))
@@ -244,8 +252,39 @@ def compare_pours(time_s, reference_l, model_l, target_l: float = TARGET_L) -> d
     return out
 
 
+def _case_rms(case, discharge_coefficient: float, volume_exponent: float) -> float:
+    mod = model_pour(case["tilt_every_step_rad"], case["volume_l"], case["time_step_s"], float(discharge_coefficient),
+                     volume_exponent=float(volume_exponent), initial_tilt_rad=case.get("initial_tilt_rad"))
+    idx = np.asarray(case["sample_step"], dtype=int)
+    return compare_pours(np.asarray(case["time_s"], dtype=float), case["poured_l"], mod[idx])["rms_l"]
+
+
+def fit_discharge_law(cases, coefficients=None, exponents=None) -> dict:
+    """C_1 and k of C_d(V) = C_1 (V / 1 l)^k minimizing the mean RMS over ``cases`` (as for
+    :func:`fit_discharge_coefficient`); grid search, 0.01 in C_1 and 0.05 in k by default, then
+    0.01 in k around the best.
+
+    Returns ``{"best": (C_1, k), "mean_rms_l": float, "per_case_rms_l": [...]}``.
+    """
+    coefficients = np.round(np.arange(0.15, 1.0001, 0.01), 4) if coefficients is None else np.asarray(coefficients)
+    exponents = np.round(np.arange(0.0, 1.5001, 0.05), 4) if exponents is None else np.asarray(exponents)
+
+    def mean_rms(c1, k):
+        return float(np.mean([_case_rms(case, c1, k) for case in cases]))
+
+    scores = {(float(c1), float(k)): mean_rms(c1, k) for k in exponents for c1 in coefficients}
+    c1, k = min(scores, key=scores.get)
+    for k_fine in np.round(np.arange(k - 0.04, k + 0.04001, 0.01), 4):
+        for c_fine in np.round(np.arange(c1 - 0.02, c1 + 0.02001, 0.01), 4):
+            if k_fine >= 0 and 0 < c_fine <= 1 and (float(c_fine), float(k_fine)) not in scores:
+                scores[(float(c_fine), float(k_fine))] = mean_rms(c_fine, k_fine)
+    c1, k = min(scores, key=scores.get)
+    return {"best": (c1, k), "mean_rms_l": scores[(c1, k)],
+            "per_case_rms_l": [_case_rms(case, c1, k) for case in cases]}
+
+
 def fit_discharge_coefficient(cases, grid=None) -> dict:
-    """C_d minimizing the mean RMS over ``cases`` (each: dict with ``tilt_every_step_rad``, ``volume_l``,
+    """Constant C_d minimizing the mean RMS over ``cases`` (each: dict with ``tilt_every_step_rad``, ``volume_l``,
     ``time_step_s``, ``time_s`` and ``poured_l`` of a reference run); grid search, 0.01 steps by default.
 
     Returns ``{"best": C_d, "grid": [...], "mean_rms_l": [...], "per_case_best": [...]}``.
@@ -257,7 +296,7 @@ def fit_discharge_coefficient(cases, grid=None) -> dict:
         t = np.asarray(case["time_s"], dtype=float)
         idx = np.asarray(case["sample_step"], dtype=int)
         for j, cd in enumerate(grid):
-            mod = model_pour(case["tilt_every_step_rad"], case["volume_l"], dt, float(cd),
+            mod = model_pour(case["tilt_every_step_rad"], case["volume_l"], dt, float(cd), volume_exponent=0.0,
                              initial_tilt_rad=case.get("initial_tilt_rad"))
             rms[i, j] = compare_pours(t, case["poured_l"], mod[idx])["rms_l"]
     mean = rms.mean(axis=0)

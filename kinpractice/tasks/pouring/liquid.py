@@ -20,10 +20,17 @@ with eta_lip = -r_m sin(theta) + z_top cos(theta).
 Outflow (orifice law, Torricelli with a discharge coefficient, integrated over
 the wetted part of the mouth so that it starts from zero at the lip):
 
-    Q = C_d int_mouth sqrt(2 g max(0, s - eta(p))) dA,
+    Q = C_d(V) int_mouth sqrt(2 g max(0, s - eta(p))) dA,    C_d(V) = C_1 (V / 1 l)^k,
 
-with s the free-surface level for the current volume. Q = 0 exactly while
+with s the free-surface level for the current volume V. Q = 0 exactly while
 V <= V_cap(theta), grows with tilt (V_cap falls) and with fill level (s rises).
+The discharge coefficient falls as the bottle empties: C_1 = 0.47 and k = 0.69 are
+calibrated on a position-based liquid filling this bottle (body, shoulder, neck) along
+the teacher's pours at 0.3, 0.65 and 1.0 l (``scenarios/flow_law_reference.py``), where
+one constant C_d cannot fit all three fills (best 0.17 / 0.33 / 0.43). The less liquid
+is left, the further the teacher must tilt before it reaches the lip, the fuller the
+neck runs, and the more the air that replaces the liquid through the same neck holds
+it back (glugging); below a free sharp-edged orifice's 0.6 at every fill.
 
 Bookkeeping is in integer units of ``unit_volume_l`` (one particle each): the
 bottle holds ``units`` whole units; the outflow integrates into a fractional
@@ -32,10 +39,8 @@ accumulator and a particle is released each time it passes one unit, so
 
 Assumptions (stated so they can be checked): rigid bottle; free surface flat
 and horizontal at every instant (quasi-static, no sloshing, the bottle's own
-acceleration is ignored for the surface); air enters freely (no glugging);
-C_d = 0.4: below a free sharp-edged orifice's 0.6 because the air that replaces the
-liquid enters through the same mouth (glugging); it puts the time to empty a
-full 1 l bottle held upside down at about 3 s (real bottles: 3-10 s); the liquid's centre of mass is kept at the
+acceleration is ignored for the surface); the air's hold on the outflow is in C_d(V),
+not modelled as bubbles; the liquid's centre of mass is kept at the
 bottle body's fixed inertial frame (pybullet cannot move a link's centre of
 mass at run time), so the static wrist *force* is exact and the torque is not.
 """
@@ -51,6 +56,10 @@ import numpy as np
 GRAVITY_M_S2 = 9.81
 WATER_DENSITY_KG_M3 = 1000.0
 M3_PER_L = 1e-3
+#: C_1 of the flow law C_d(V) = C_1 (V / 1 l)^k: the discharge coefficient with a litre left in the bottle.
+DISCHARGE_COEFFICIENT = 0.47
+#: k of the flow law: how fast the discharge coefficient falls as the bottle empties (0: a constant C_d).
+DISCHARGE_VOLUME_EXPONENT = 0.69
 
 
 @dataclass(frozen=True)
@@ -264,11 +273,20 @@ def _mouth_quadrature(radius_m: float) -> tuple[np.ndarray, np.ndarray]:
     return x, chord_dx
 
 
-def mouth_outflow(shape: BottleShape, theta: float, level_m: float, discharge_coefficient: float = 0.4):
+def discharge_coefficient_at(volume_l: float, discharge_coefficient: float = DISCHARGE_COEFFICIENT,
+                             volume_exponent: float = DISCHARGE_VOLUME_EXPONENT) -> float:
+    """C_d(V) = C_1 (V / 1 l)^k, at most 1, for ``volume_l`` litres left in the bottle."""
+    if volume_l <= 0.0:
+        return 0.0
+    return min(1.0, discharge_coefficient * volume_l**volume_exponent)
+
+
+def mouth_outflow(shape: BottleShape, theta: float, level_m: float, discharge_coefficient: float):
     """Orifice outflow through the wetted mouth.
 
     Q = C_d int_mouth sqrt(2 g max(0, s - eta(p))) dA  (Torricelli with discharge
-    coefficient, integrated over the mouth disc).
+    coefficient, integrated over the mouth disc), for the C_d of this instant
+    (:func:`discharge_coefficient_at`).
 
     Returns
     -------
@@ -305,13 +323,16 @@ class ReducedLiquid:
     unit_volume_l : float
         Volume of one particle, litres (the resolution of poured volume).
     discharge_coefficient : float
-        C_d of the orifice law (0.4, see the module docstring).
+        C_1 of the flow law, C_d with a litre left (see the module docstring).
+    discharge_volume_exponent : float
+        k of the flow law; 0 gives a constant C_d.
     """
 
     shape: BottleShape
     volume_l: float
     unit_volume_l: float = 0.002
-    discharge_coefficient: float = 0.4
+    discharge_coefficient: float = DISCHARGE_COEFFICIENT
+    discharge_volume_exponent: float = DISCHARGE_VOLUME_EXPONENT
     initial_units: int = field(init=False)
     units: int = field(init=False)
     drained_m3: float = field(init=False, default=0.0)
@@ -326,6 +347,8 @@ class ReducedLiquid:
             )
         if not (0.0 < self.discharge_coefficient <= 1.0):
             raise ValueError(f"discharge_coefficient must be in (0, 1], got {self.discharge_coefficient}")
+        if not (0.0 <= self.discharge_volume_exponent <= 3.0):
+            raise ValueError(f"discharge_volume_exponent must be in [0, 3], got {self.discharge_volume_exponent}")
         self.initial_units = int(round(self.volume_l / self.unit_volume_l))
         self.units = self.initial_units
         # Looked up once: hashing the shape for the table cache on every step costs more than the lookup.
@@ -363,7 +386,8 @@ class ReducedLiquid:
             self.last_flow_m3_s = 0.0
             return 0, None
         level = _level_m(self._tables, theta, v)
-        out = mouth_outflow(self.shape, theta, level, self.discharge_coefficient)
+        cd = discharge_coefficient_at(v, self.discharge_coefficient, self.discharge_volume_exponent)
+        out = mouth_outflow(self.shape, theta, level, cd)
         self.last_flow_m3_s = out[0]
         # Never drain more in one step than what stands above the lip.
         above_lip_m3 = (v - cap) * M3_PER_L

@@ -162,6 +162,7 @@ class PouringScene:
                 ground_bodies=(floor, table, self.scale.base, self.scale.pan), unit_volume_l=config.unit_volume_l,
                 seed=seed, time_step_s=config.timestep_s, particle_visuals=renderable,
                 discharge_coefficient=config.discharge_coefficient,
+                discharge_volume_exponent=config.discharge_volume_exponent,
             )
             self.world.add_pre_step(self.physics.pre_step)
             self.world.add_post_step(self.physics.post_step)

@@ -36,6 +36,8 @@ from kinpractice.tasks.pouring import particles as pt
 from kinpractice.tasks.pouring.bottle import bottle_com_in_bottle_frame_m, create_bottle, set_bottle_mass
 from kinpractice.tasks.pouring.glass import GlassShape, Scale, ScaleShape, create_glass, glass_contents_mask
 from kinpractice.tasks.pouring.liquid import (
+    DISCHARGE_COEFFICIENT,
+    DISCHARGE_VOLUME_EXPONENT,
     GRAVITY_M_S2,
     M3_PER_L,
     WATER_DENSITY_KG_M3,
@@ -229,8 +231,9 @@ class PouringPhysics:
         particle becomes dynamic again.
     particle_visuals : bool
         Draw the particles (False: invisible to cameras, cheaper to create).
-    discharge_coefficient : float
-        C_d of the reduced model's orifice law (mode "reduced" only).
+    discharge_coefficient, discharge_volume_exponent : float
+        C_1 and k of the reduced model's flow law C_d(V) = C_1 (V / 1 l)^k (mode "reduced" only;
+        :mod:`~kinpractice.tasks.pouring.liquid`).
     fill_jitter_m, fill_settle_s : float
         How the all-particle bottle is filled (mode "particles"; see :meth:`_fill_bottle`).
     classify_every : int
@@ -263,7 +266,8 @@ class PouringPhysics:
         settle_speed_m_s: float = 0.05,
         settle_time_s: float = 0.08,
         particle_visuals: bool = True,
-        discharge_coefficient: float = 0.4,
+        discharge_coefficient: float = DISCHARGE_COEFFICIENT,
+        discharge_volume_exponent: float = DISCHARGE_VOLUME_EXPONENT,
         fill_jitter_m: float = 0.0,
         fill_settle_s: float = 0.3,
     ):
@@ -281,7 +285,8 @@ class PouringPhysics:
         if fill_jitter_m < 0 or fill_settle_s <= 0:
             raise ValueError(f"need fill_jitter_m >= 0 and fill_settle_s > 0, got {fill_jitter_m}, {fill_settle_s}")
         self.fill_jitter_m, self.fill_settle_s = float(fill_jitter_m), float(fill_settle_s)
-        self.liquid = (ReducedLiquid(bottle_shape, volume_l, unit_volume_l, discharge_coefficient)
+        self.liquid = (ReducedLiquid(bottle_shape, volume_l, unit_volume_l, discharge_coefficient,
+                                     discharge_volume_exponent)
                        if mode == "reduced" else None)
         initial = self.liquid.initial_units if self.liquid else int(round(volume_l / unit_volume_l))
         self.initial_units = initial
