@@ -1,13 +1,14 @@
 """Does the pouring learning result hinge on the flow law's discharge coefficient?
 
 Runs the structured-exploration experiment (``kinpractice reproduce pouring``'s pipeline,
-:func:`kinpractice.experiments.pipeline.reproduce_structured`) once per C_d of the bottle's
-orifice law -- demonstrations recorded afresh (the teacher closes its loop on the liquid, so
-its pours change with C_d), generalization before practice, practice, generalization after --
-and collects fill error and spill before and after expansion into one JSON::
+:func:`kinpractice.experiments.pipeline.reproduce_structured`) once per C_1 of the bottle's
+flow law C_d(V) = C_1 (V / 1 l)^k (k kept at the task's, or ``--exponent``) -- demonstrations
+recorded afresh (the teacher closes its loop on the liquid, so its pours change with the law),
+generalization before practice, practice, generalization after -- and collects fill error and
+spill before and after expansion into one JSON::
 
-    nice -n 10 python scenarios/discharge_sweep.py --quick --cd 0.3 0.4 0.6 --seed 0 \\
-        --work sweep-cd --out benchmarks/results/pouring_discharge_sweep_seed0_quick.json
+    nice -n 10 python scenarios/discharge_sweep.py --cd 0.35 0.7 --seed 1 --add 40 \\
+        --work sweep-cd --out benchmarks/results/pouring_discharge_sweep_seed1_add40.json
 
 Each C_d gets its own report folder under ``--work`` (resumable: run the same command
 again). The JSON is rewritten after every finished C_d, so a partial sweep is reported as
@@ -28,16 +29,18 @@ KEYS = ("fill_error_l", "spill_l", "fill_error_l_true", "spill_l_true")
 
 
 class DischargeSpec(PouringSpec):
-    """The pouring experiment with the bottle's orifice law at a given C_d."""
+    """The pouring experiment with the bottle's flow law at a given C_1 and k."""
 
-    def __init__(self, discharge_coefficient: float):
+    def __init__(self, discharge_coefficient: float, volume_exponent: float):
         self.discharge_coefficient = float(discharge_coefficient)
+        self.volume_exponent = float(volume_exponent)
 
     def make_task(self):
         from kinpractice.tasks.pouring.config import PouringConfig
         from kinpractice.tasks.pouring.task import PouringTask
 
-        return PouringTask(config=PouringConfig(discharge_coefficient=self.discharge_coefficient),
+        return PouringTask(config=PouringConfig(discharge_coefficient=self.discharge_coefficient,
+                                                         discharge_volume_exponent=self.volume_exponent),
                            sensors=self.sensors)
 
 
@@ -56,7 +59,9 @@ def _row(summary: dict) -> dict:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--cd", type=float, nargs="+", default=[0.3, 0.4, 0.6])
+    ap.add_argument("--cd", type=float, nargs="+", default=[0.35, 0.47, 0.7],
+                    help="C_1 of the flow law (the task's: 0.47; 0.75x and 1.5x of it by default)")
+    ap.add_argument("--exponent", type=float, default=None, help="k of the flow law (default: the task's)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--add", type=int, default=None)
@@ -65,12 +70,15 @@ def main(argv=None) -> int:
     ap.add_argument("--out", type=Path, default=Path("benchmarks/results/pouring_discharge_sweep.json"))
     args = ap.parse_args(argv)
     from kinpractice.experiments.pipeline import reproduce_structured
+    from kinpractice.tasks.pouring.config import PouringConfig
+
+    exponent = PouringConfig().discharge_volume_exponent if args.exponent is None else args.exponent
 
     result = {"seed": args.seed, "quick": args.quick, "sensors": "ideal" if args.ideal else "noisy",
               "search": "main's structured search (StructuredSearchConfig defaults of PouringSpec)",
               "runs": {}, "not_run": [f"{c:g}" for c in args.cd]}
     for cd in args.cd:
-        spec = DischargeSpec(cd)
+        spec = DischargeSpec(cd, exponent)
         if args.ideal:
             spec.use_ideal_sensors()
         n = args.add if args.add is not None else (spec.reproduce_new_quick if args.quick else spec.reproduce_new)
@@ -79,7 +87,7 @@ def main(argv=None) -> int:
                                        backend="serial", workers=1)
         row = _row(summary)
         row["search"] = summary["search"]
-        row["flow_law"] = {"discharge_coefficient": cd}
+        row["flow_law"] = {"discharge_coefficient": cd, "volume_exponent": exponent}
         row["elapsed_s"] = time.time() - t0
         result["runs"][f"{cd:g}"] = row
         result["not_run"].remove(f"{cd:g}")

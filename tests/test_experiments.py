@@ -142,6 +142,7 @@ def test_reproduce_pipeline_writes_report_and_resumes(tmp_path):
     assert summary["before"]["mean"]["reward"] == pytest.approx(np.mean(rewards), rel=1e-12)
     # The summary names the acceptance mode and the sensor model (reach3 has none).
     assert summary["search"]["acceptance"] == "paper" and summary["sensors"] is None
+    assert summary["physics"] is None
     # Every test query is at least 0.1 (normalized to the query box) from every demonstrated and
     # practised query.
     space = CountingTask().query_space
@@ -196,6 +197,15 @@ def test_demonstrations_of_another_task_configuration_are_refused(tmp_path, demo
         with pytest.raises(ValueError, match="configuration changed"):
             record_demonstrations(Moved(), TASK, kb)
         assert kb.count("reach3") == 8
+
+
+def test_the_pouring_summary_names_its_flow_law():
+    from kinpractice.tasks.pouring.spec import PouringSpec
+    from kinpractice.tasks.pouring.task import PouringTask
+
+    described = PouringSpec().physics_description(PouringTask())
+    assert described["discharge_coefficient"] == 0.47 and described["discharge_volume_exponent"] == 0.69
+    assert json.loads(json.dumps(described)) == described
 
 
 def test_a_tasks_generalizer_options_reach_the_fit(demo_db):

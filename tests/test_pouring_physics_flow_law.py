@@ -147,3 +147,27 @@ def test_fluid_reference_drains_an_orifice_with_the_textbook_coefficient():
 
     out = orifice_discharge_coefficient(hole_radius_m=0.020, settings=FluidSettings(spacing_m=0.008))
     assert 0.45 <= out["discharge_coefficient"] <= 0.70, out
+
+
+HELDOUT = Path(__file__).parent / "data" / "flow_law_heldout.json"
+
+
+def test_the_law_holds_on_fills_and_a_glass_it_was_not_calibrated_on():
+    """0.45 and 0.8 l, the glass at (0.55, 0.17) m, the teacher's seed 7 (``scenarios/flow_law_reference.py
+    --volumes 0.45 0.8 --seed 7 --query-xy 0.55 0.17``, benchmarks/results/flow_law_heldout.json):
+    measured RMS 9.4 / 6.7 ml, onset -0.20 / -0.15 s, final -17 / -20 ml. Held to the loosest of the
+    calibration fills' bounds; and the law must beat the former constant C_d 0.4 (measured 43 / 4.7 ml RMS)
+    on the mean."""
+    cases = json.loads(HELDOUT.read_text())["cases"]
+    assert set(cases) == {"0.45", "0.8"}
+    rms_bound = max(t[0] for t in TOLERANCES.values())
+    onset_bound = max(t[1] for t in TOLERANCES.values())
+    final_bound = max(t[2] for t in TOLERANCES.values())
+    law, constant = [], []
+    for case in cases.values():
+        c = _compare(case, *TASK_LAW)
+        assert c["rms_l"] <= rms_bound and abs(c["onset_difference_s"]) <= onset_bound, c
+        assert abs(c["final_difference_l"]) <= final_bound, c
+        law.append(c["rms_l"])
+        constant.append(_compare(case, 0.4, 0.0)["rms_l"])
+    assert np.mean(law) < 0.5 * np.mean(constant), (law, constant)

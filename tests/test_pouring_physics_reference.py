@@ -40,6 +40,8 @@ def poured_vs_tilt(mode):
         scene = build_stand_scene(
             client, VOLUME_L, (0.6, 0.0), mode=mode, bottle_shape=JAR, unit_volume_l=UNIT_L, seed=0,
             bottle_origin_m=o, bottle_rotation=rot, settle_s=1.0,
+            # The task's C_d(V) is calibrated on the task's bottle; this jar gets a constant C_d.
+            **({"discharge_coefficient": 0.4, "discharge_volume_exponent": 0.0} if mode == "reduced" else {}),
         )
         ph = scene.physics
         assert ph.ground_truth().left_bottle == 0  # nothing lost while settling at 45 deg

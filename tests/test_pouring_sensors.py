@@ -155,18 +155,23 @@ def test_ideal_scene_reads_the_simulator_and_noisy_scene_varies_the_world():
 
 
 def test_ideal_task_gives_the_readings_of_the_model_free_simulator():
-    """With ``sensors="ideal"`` nothing is drawn and nothing is added: the numbers the task gave
-    before the sensor models existed come out again (measured on that code: R = 0.9799387043540304,
-    scale 0.20400197854265312 l, F/T 0.20401225912919393 l at this query and seed, with a 6 cm pan;
-    the pan narrowed to the glass's foot moves them by 1e-11; the solver's iterations cut from 50 to
-    20 (``PouringConfig.solver_iterations``) move R by +5.1e-5 and the F/T reading by -1.2e-4 l,
-    the scale's by 5e-15 l: the pinned values below)."""
+    """With ``sensors="ideal"`` nothing is drawn and nothing is added: the scale reads the glass's
+    constraint force and the F/T the holder's, so the readings are the simulator's own, within
+    what a force reading misses of the particle count (measured at this query and seed: scale
+    +2.0e-6 l, F/T -8.7e-5 l; the F/T's error over the corners is 0.07-0.26 ml,
+    ``PouringConfig.solver_iterations``); bounds 1e-5 l and 3e-4 l. Two trial seeds give the same
+    readings to 1e-14 l (ideal: trials do not vary; the particles' release spots do)."""
+    from kinpractice.tasks.pouring.reward import reward_eq7
     from kinpractice.tasks.pouring.task import fit_demonstration
 
     task = PouringTask(sensors="ideal")
-    q = np.array([0.38, 0.10, 0.3])
+    q = np.array([0.38, 0.14, 0.3])
     dmp = fit_demonstration(task.demonstrate(q, seed=0))
-    out = task.execute(dmp, q, seed=0)
-    assert out.reward == pytest.approx(0.979990107286734, abs=1e-12)
-    assert out.measurements["glass_l"] == pytest.approx(0.20400197854265323, abs=1e-12)
-    assert out.measurements["poured_l"] == pytest.approx(0.20389218036121184, abs=1e-12)
+    outs = [task.execute(dmp, q, seed=s) for s in (0, 1)]
+    m = outs[0].measurements
+    assert abs(m["glass_l"] - m["glass_l_true"]) < 1e-5
+    assert abs(m["poured_l"] - m["poured_l_true"]) < 3e-4
+    assert m["spill_l"] == pytest.approx(m["poured_l"] - m["glass_l"], abs=1e-12)
+    assert outs[0].reward == pytest.approx(reward_eq7(m["glass_l"], max(m["spill_l"], 0.0)), abs=1e-9)
+    assert outs[1].measurements["glass_l"] == pytest.approx(m["glass_l"], abs=1e-14)
+    assert outs[1].measurements["poured_l"] == pytest.approx(m["poured_l"], abs=1e-12)

@@ -18,7 +18,7 @@ from kinpractice.primitives import DMP
 from kinpractice.tasks.pouring.records import fit_demonstration, movement_record
 from kinpractice.tasks.pouring.task import PouringTask, reward_eq7
 
-QUERY = np.array([0.38, 0.10, 0.3])
+QUERY = np.array([0.38, 0.14, 0.3])
 
 
 @pytest.fixture(scope="module")

@@ -203,6 +203,7 @@ def reproduce_structured(
     summary = _summary(experiment, task, seed, method, quick, n_new, cfg, len(demo_ids), test_queries, before,
                        after, expansion, figures, time.perf_counter() - start)
     summary["sensors"] = experiment.sensor_description(task)
+    summary["physics"] = experiment.physics_description(task)
     summary["other_generalizers"] = {
         m: {w: {"examples": r["examples"], "mean": r["mean"], "failures": r["failures"]} for w, r in ev.items()}
         for m, ev in others.items()}

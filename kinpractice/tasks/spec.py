@@ -136,6 +136,10 @@ class TaskSpec(ABC):
         """The task's sensor model as plain values (for ``summary.json``), None when it has none."""
         return None
 
+    def physics_description(self, task) -> dict | None:
+        """Modelling choices a result depends on, as plain values (for ``summary.json``), None when none."""
+        return None
+
     def metrics(self, outcome) -> dict[str, float]:
         """Task metrics of one rollout (keys of :attr:`metric_units`), from the sensor readings."""
         return {}

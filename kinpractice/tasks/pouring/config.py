@@ -16,18 +16,20 @@ class PouringConfig:
     """Plain configuration of the pouring scene (metres, litres, seconds, newtons).
 
     The query rectangle (0.24 m x 0.10 m in front of the left arm) was
-    chosen with the arm's kinematics: at its corners the teacher's pour
-    poses (lip 5 cm above the rim, tilt 75-110 deg) have IK solutions with
-    every joint at least 0.06 rad inside its limits, and the recorded
-    demonstrations stay inside them; widening x to 0.35-0.65 m puts joint 1
-    on its limit at the (0.35, 0.10) corner, and y below ~0.08 m puts
-    joint 7 on its limit at 100 deg. Over this width the joint-space average
+    chosen with the arm's kinematics: the teacher tilts the bottle to 118 deg
+    to pour 0.2 l out of 0.3 l (the flow law's C_d falls as the bottle
+    empties), and joint 7 reaches its limit at about 120 deg at y = 0.10 m
+    (measured: the 0.3 l demonstrations at the y = 0.10 m corners left the
+    limit by 1 mrad). At y >= 0.14 m the corner demonstrations keep joint 7
+    0.047 rad inside (measured 0.651 of 0.698 rad at (0.62, 0.14, 0.3));
+    widening x to 0.35-0.65 m put joint 1 on its limit at the (0.35, 0.10)
+    corner. Over this width the joint-space average
     of the corner movements misses the glass centre by 2-3 cm (forward
     kinematics is not linear), which is what generalization must fix.
     """
 
     x_range_m: tuple[float, float] = (0.38, 0.62)
-    y_range_m: tuple[float, float] = (0.10, 0.20)
+    y_range_m: tuple[float, float] = (0.14, 0.24)
     volume_range_l: tuple[float, float] = (0.3, 1.0)
     base_position_m: tuple[float, float, float] = (0.0, 0.0, 1.05)
     home_flange_m: tuple[float, float, float] = (0.50, 0.35, 1.04)

@@ -27,10 +27,11 @@ V <= V_cap(theta), grows with tilt (V_cap falls) and with fill level (s rises).
 The discharge coefficient falls as the bottle empties: C_1 = 0.47 and k = 0.69 are
 calibrated on a position-based liquid filling this bottle (body, shoulder, neck) along
 the teacher's pours at 0.3, 0.65 and 1.0 l (``scenarios/flow_law_reference.py``), where
-one constant C_d cannot fit all three fills (best 0.17 / 0.33 / 0.43). The less liquid
-is left, the further the teacher must tilt before it reaches the lip, the fuller the
-neck runs, and the more the air that replaces the liquid through the same neck holds
-it back (glugging); below a free sharp-edged orifice's 0.6 at every fill.
+one constant C_d cannot fit all three fills (best 0.17 / 0.33 / 0.43). The law is an
+empirical fit, not a derivation (likely reasons: the liquid's surface is not flat while it drains, and
+the less of it is left, the more of its head is lost turning over the shoulder into the
+neck). It stays below a free sharp-edged orifice's 0.6 at every fill. The reference has no
+air phase, so a real bottle's glugging is not in it either.
 
 Bookkeeping is in integer units of ``unit_volume_l`` (one particle each): the
 bottle holds ``units`` whole units; the outflow integrates into a fractional
@@ -39,8 +40,7 @@ accumulator and a particle is released each time it passes one unit, so
 
 Assumptions (stated so they can be checked): rigid bottle; free surface flat
 and horizontal at every instant (quasi-static, no sloshing, the bottle's own
-acceleration is ignored for the surface); the air's hold on the outflow is in C_d(V),
-not modelled as bubbles; the liquid's centre of mass is kept at the
+acceleration is ignored for the surface); air enters freely; the liquid's centre of mass is kept at the
 bottle body's fixed inertial frame (pybullet cannot move a link's centre of
 mass at run time), so the static wrist *force* is exact and the torque is not.
 """

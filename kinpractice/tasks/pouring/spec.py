@@ -59,6 +59,11 @@ class PouringSpec(TaskSpec):
     def sensor_description(self, task) -> dict | None:
         return task.sensor_model.describe()
 
+    def physics_description(self, task) -> dict | None:
+        c = task.config
+        return {"flow_law": "C_d(V) = C_1 (V / 1 l)^k", "discharge_coefficient": c.discharge_coefficient,
+                "discharge_volume_exponent": c.discharge_volume_exponent}
+
     def demonstration_queries(self, task) -> np.ndarray:
         return task.corner_queries()
 

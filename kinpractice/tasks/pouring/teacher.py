@@ -147,8 +147,8 @@ class PourScript:
 
     approach_s: float = 2.5
     pre_lip_rad: float = np.deg2rad(5.0)
-    pour_rate_rad_s: float = np.deg2rad(6.0)
-    max_pour_s: float = 6.0
+    pour_rate_rad_s: float = np.deg2rad(5.0)
+    max_pour_s: float = 8.0
     return_s: float = 2.0
     lip_hold_s: float = 0.5
     final_hold_s: float = 0.5
