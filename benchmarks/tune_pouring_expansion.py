@@ -58,6 +58,8 @@ CANDIDATES = {
     "reward-model": {"n_best": 5, "evaluation": "reward-model"},
     "threshold-0.92-n-best-5": {"n_best": 5, "threshold": 0.92},
     "threshold-0.90-n-best-5": {"n_best": 5, "threshold": 0.90},
+    "threshold-0.88-n-best-5": {"n_best": 5, "threshold": 0.88},
+    "threshold-0.85-n-best-5": {"n_best": 5, "threshold": 0.85},
     "threshold-0.90-spill-0.005": {"n_best": 5, "threshold": 0.90, "reading_limits": {"spill_l": 0.005}},
 }
 EVALUATION_SEEDS = range(100)
