@@ -60,6 +60,8 @@ CANDIDATES = {
     "threshold-0.90-n-best-5": {"n_best": 5, "threshold": 0.90},
     "threshold-0.88-n-best-5": {"n_best": 5, "threshold": 0.88},
     "threshold-0.85-n-best-5": {"n_best": 5, "threshold": 0.85},
+    "threshold-0.90-query-v-0.1": {"n_best": 5, "threshold": 0.90, "query_noise": (0.05, 0.05, 0.1)},
+    "threshold-0.90-query-0.1": {"n_best": 5, "threshold": 0.90, "query_noise": (0.1, 0.1, 0.1)},
     "threshold-0.90-spill-0.005": {"n_best": 5, "threshold": 0.90, "reading_limits": {"spill_l": 0.005}},
 }
 EVALUATION_SEEDS = range(100)
