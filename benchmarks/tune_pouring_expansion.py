@@ -35,7 +35,8 @@ from kinpractice.latent.paired import paired_difference
 from kinpractice.tasks.pouring.spec import PouringSpec
 
 #: name: overrides of the task's search configuration (``PouringSpec.search_config``). Every
-#: candidate names PoWER's kept rollouts, so a name means the same search whatever the task's default.
+#: candidate names PoWER's kept rollouts and the query's exploration (0.05 unless it says otherwise,
+#: below), so a name means the same search whatever the task's default.
 CANDIDATES = {
     "n-best-10": {"n_best": 10},
     "n-best-5": {"n_best": 5},
@@ -64,6 +65,7 @@ CANDIDATES = {
     "threshold-0.90-query-0.1": {"n_best": 5, "threshold": 0.90, "query_noise": (0.1, 0.1, 0.1)},
     "threshold-0.90-spill-0.005": {"n_best": 5, "threshold": 0.90, "reading_limits": {"spill_l": 0.005}},
 }
+CANDIDATES = {name: {"query_noise": 0.05, **overrides} for name, overrides in CANDIDATES.items()}
 EVALUATION_SEEDS = range(100)
 
 

@@ -120,7 +120,23 @@ class PouringSpec(TaskSpec):
         return {}
 
     def search_config(self, **overrides):
-        """Threshold R >= 0.90 (filling error plus spill within 0.02 l); budget 40 executions; the informed search.
+        """Threshold R >= 0.90 (filling error plus spill within 0.02 l); budget 40 executions; the informed search
+        with the volume explored twice as widely as the glass position.
+
+        With the calibrated flow law (C_d(V) = 0.47 (V / 1 l)^0.69) the search was chosen again on
+        the tuning seeds 100-103 only (whole expansions, 24 new movements,
+        ``benchmarks/tune_pouring_expansion.py``, JSON
+        ``benchmarks/results/pouring_expansion_tuning_law_seeds100-103.json``), executions per
+        accepted movement, seeds 100 / 101 / 102 / 103: R >= 0.90 6.62 / 8.04 / 7.46 / 6.00 (GPR's
+        fill error after expansion 0.014-0.018 l); R >= 0.88 5.38 / 6.42 / 7.25 / 5.58 (0.0205 l on
+        seed 100, over the 0.02 l target); R >= 0.90 with ``query_noise`` (0.05, 0.05, 0.1) **6.00 /
+        6.00 / 6.62 / 5.38** (0.015-0.020 l, spill at most 0.0015 l), with (0.1, 0.1, 0.1) 7.46 /
+        7.46 / 7.96 / 7.67. None met 6 or fewer on every tuning seed; the one with the fewest
+        executions that met both accuracy targets is the default. From the 8 demonstrations G(q)
+        misses the target by 0.06 l on average at the test queries under this law (0.04 l with
+        the earlier one), and the volume is where the search mends it.
+
+        What follows was measured with the earlier constant C_d 0.4 and the glass at y 0.10-0.20 m.
 
         The threshold is the highest at which every tuning seed met this project's three targets
         for an expansion (6 or fewer executions per accepted movement, GPR's fill error after
@@ -210,7 +226,8 @@ class PouringSpec(TaskSpec):
         from kinpractice.learn.structured import SEARCH_VARIANTS
 
         return StructuredSearchConfig(**{"threshold": 0.90, "max_executions": 40, **SEARCH_VARIANTS["informed"],
-                                         "weight_noise": 0.0, "stop_without_reward": 2, "n_best": 5, **overrides})
+                                         "weight_noise": 0.0, "stop_without_reward": 2, "n_best": 5,
+                                         "query_noise": (0.05, 0.05, 0.1), **overrides})
 
     def render(self, task, query, out, seed: int = 0, fps: float = 10.0, width: int = 640, height: int = 480):
         """The teacher's pour at ``query`` as a GIF; summary: frames, the scale's reading (litres), seconds."""
