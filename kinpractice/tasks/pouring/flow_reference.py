@@ -290,15 +290,7 @@ def fit_discharge_coefficient(cases, grid=None) -> dict:
     Returns ``{"best": C_d, "grid": [...], "mean_rms_l": [...], "per_case_best": [...]}``.
     """
     grid = np.round(np.arange(0.15, 1.0001, 0.01), 4) if grid is None else np.asarray(grid, dtype=float)
-    rms = np.zeros((len(cases), len(grid)))
-    for i, case in enumerate(cases):
-        dt = case["time_step_s"]
-        t = np.asarray(case["time_s"], dtype=float)
-        idx = np.asarray(case["sample_step"], dtype=int)
-        for j, cd in enumerate(grid):
-            mod = model_pour(case["tilt_every_step_rad"], case["volume_l"], dt, float(cd), volume_exponent=0.0,
-                             initial_tilt_rad=case.get("initial_tilt_rad"))
-            rms[i, j] = compare_pours(t, case["poured_l"], mod[idx])["rms_l"]
+    rms = np.array([[_case_rms(case, cd, 0.0) for cd in grid] for case in cases])
     mean = rms.mean(axis=0)
     return {"best": float(grid[int(np.argmin(mean))]), "grid": grid.tolist(), "mean_rms_l": mean.tolist(),
             "per_case_best": [float(grid[int(np.argmin(r))]) for r in rms], "per_case_rms_l": rms.tolist()}
