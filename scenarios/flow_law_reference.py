@@ -119,7 +119,7 @@ def main(argv=None) -> int:
     best_law = law_fit["best"]
 
     def compare(ref, path, law):
-        c1, k = (law, 0.0) if np.isscalar(law) else law
+        c1, k = law
         mod = fr.model_pour(ref["tilt_every_step_rad"], path.volume_l, path.time_step_s, c1, volume_exponent=k,
                             initial_tilt_rad=ref["initial_tilt_rad"])
         return fr.compare_pours(ref["time_s"], ref["poured_l"], mod[ref["sample_step"]]), mod
@@ -145,8 +145,8 @@ def main(argv=None) -> int:
                         "lost_while_settling_l": ref["lost_while_settling_l"]}
         row["model_task_law_vs_fluid"], mod_task = compare(ref, path, task_law)
         row["model_fitted_law_vs_fluid"], _ = compare(ref, path, best_law)
-        row["model_fitted_cd_vs_fluid"], mod_fit = compare(ref, path, best)
-        row["model_cd_0.4_vs_fluid"], mod_old = compare(ref, path, 0.4)
+        row["model_fitted_cd_vs_fluid"], mod_fit = compare(ref, path, (best, 0.0))
+        row["model_cd_0.4_vs_fluid"], mod_old = compare(ref, path, (0.4, 0.0))
         curves[k] = {"t": ref["time_s"], "fluid": ref["poured_l"], "model_task": mod_task[ref["sample_step"]].tolist(),
                      "model_fit": mod_fit[ref["sample_step"]].tolist(), "model_0.4": mod_old[ref["sample_step"]].tolist(),
                      "tilt_deg": np.degrees(ref["tilt_rad"]).tolist()}
