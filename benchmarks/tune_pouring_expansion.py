@@ -64,6 +64,11 @@ CANDIDATES = {
     "threshold-0.90-query-v-0.1": {"n_best": 5, "threshold": 0.90, "query_noise": (0.05, 0.05, 0.1)},
     "threshold-0.90-query-0.1": {"n_best": 5, "threshold": 0.90, "query_noise": (0.1, 0.1, 0.1)},
     "threshold-0.90-spill-0.005": {"n_best": 5, "threshold": 0.90, "reading_limits": {"spill_l": 0.005}},
+    "query-v-0.1-close-2-0.05": {"n_best": 5, "threshold": 0.90, "query_noise": (0.05, 0.05, 0.1),
+                                 "n_rollouts_close": 2, "close_margin": 0.05},
+    "query-v-0.1-spill-0.005": {"n_best": 5, "threshold": 0.90, "query_noise": (0.05, 0.05, 0.1),
+                                "reading_limits": {"spill_l": 0.005}},
+    "query-v-0.15": {"n_best": 5, "threshold": 0.90, "query_noise": (0.05, 0.05, 0.15)},
 }
 CANDIDATES = {name: {"query_noise": 0.05, **overrides} for name, overrides in CANDIDATES.items()}
 EVALUATION_SEEDS = range(100)
