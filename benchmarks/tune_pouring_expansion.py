@@ -69,8 +69,28 @@ CANDIDATES = {
     "query-v-0.1-spill-0.005": {"n_best": 5, "threshold": 0.90, "query_noise": (0.05, 0.05, 0.1),
                                 "reading_limits": {"spill_l": 0.005}},
     "query-v-0.15": {"n_best": 5, "threshold": 0.90, "query_noise": (0.05, 0.05, 0.15)},
+    "query-v-0.1-gpr-floor-0.01": {"n_best": 5, "threshold": 0.90, "query_noise": (0.05, 0.05, 0.1),
+                                   "gpr": {"noise_level_bounds": (0.01, 1.0)}},
+    "query-v-0.1-gpr-floor-0.03": {"n_best": 5, "threshold": 0.90, "query_noise": (0.05, 0.05, 0.1),
+                                   "gpr": {"noise_level_bounds": (0.03, 1.0)}},
+    "query-v-0.1-close-2-0.05-gpr-floor-0.01": {"n_best": 5, "threshold": 0.90, "query_noise": (0.05, 0.05, 0.1),
+                                                "n_rollouts_close": 2, "close_margin": 0.05,
+                                                "gpr": {"noise_level_bounds": (0.01, 1.0)}},
 }
 CANDIDATES = {name: {"query_noise": 0.05, **overrides} for name, overrides in CANDIDATES.items()}
+#: Where a candidate names no "gpr" options, GPR has the task's (``PouringSpec.generalizer_options``):
+#: a name means the same generalizer whatever the task's default.
+_GPR_DEFAULT = {"noise_level_bounds": (0.1, 1.0)}
+
+
+class _CandidateSpec(PouringSpec):
+    """The pouring experiment with a candidate's GPR options."""
+
+    def __init__(self, gpr_options: dict) -> None:
+        self._gpr_options = dict(gpr_options)
+
+    def generalizer_options(self, method: str) -> dict:
+        return dict(self._gpr_options) if method == "gpr" else super().generalizer_options(method)
 EVALUATION_SEEDS = range(100)
 
 
@@ -79,8 +99,9 @@ def _metrics(ev: dict) -> dict:
 
 
 def run_one(name: str, seed: int, out_dir: Path, n_new: int, workers: int, demos: Path | None) -> dict:
-    spec = PouringSpec()
-    cfg = spec.search_config(**CANDIDATES[name])
+    overrides = dict(CANDIDATES[name])
+    spec = _CandidateSpec(overrides.pop("gpr", _GPR_DEFAULT))
+    cfg = spec.search_config(**overrides)
     folder = out_dir / name / f"seed-{seed}"
     folder.parent.mkdir(parents=True, exist_ok=True)
     summary = reproduce_structured(spec, folder, n_new=n_new, seed=seed, method="gpr", config=cfg,
