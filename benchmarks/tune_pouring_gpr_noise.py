@@ -7,7 +7,7 @@ WhiteKernel variance, standardized outputs; upper bound ``max(10 f, 1)``) a GPR 
 demonstrations alone and to the demonstrations and practised movements, and its movement is
 executed at every test query in ``--trials`` trials (noisy sensors and trial variation, the task's
 defaults). Reported per floor and seed: fill error and spill from the simulator's truth, mean R,
-and the fraction of pours with R >= 0.95 (the acceptance threshold); floor 0 is the library's
+and the fraction of pours that reach the task's acceptance threshold (``hit_threshold``); floor 0 is the library's
 default bounds (1e-10, 1e-3). LWR on the same examples and pours is reported beside them.
 
 Usage::
@@ -55,6 +55,7 @@ def main(argv=None) -> int:
     if any(f < 0 for f in args.floors) or args.trials < 1:
         raise SystemExit("floors must be >= 0 and --trials >= 1")
     spec = PouringSpec()
+    hit_threshold = spec.search_config().threshold
     task = spec.make_task()
     t0 = time.perf_counter()
     rows = []
@@ -85,7 +86,7 @@ def main(argv=None) -> int:
                                "method": "lwr" if floor is None else "gpr", "floor": floor, "examples": len(ids),
                                "pours": len(pours), "fill_error_l": float(np.mean(fill)),
                                "spill_l": float(np.mean(spill)), "reward": float(rewards.mean()),
-                               "hit_rate": float(np.mean(rewards >= 0.95)),
+                               "hit_rate": float(np.mean(rewards >= hit_threshold)),
                                "noise_level": None if floor is None else fitted_noise(gen)}
                         rows.append(row)
                         print(json.dumps(row), file=sys.stderr, flush=True)
@@ -99,6 +100,7 @@ def main(argv=None) -> int:
             means[f"{stage}: {name}"] = {k: float(np.mean([r[k] for r in sel]))
                                            for k in ("fill_error_l", "spill_l", "reward", "hit_rate")}
     out = {"benchmark": "tune_pouring_gpr_noise", "runs": [str(r) for r in args.runs], "trials": args.trials,
+           "hit_threshold": hit_threshold,
            "sensors": spec.sensors, "rows": rows, "mean_over_seeds": means,
            "wall_time_s": round(time.perf_counter() - t0, 1)}
     text = json.dumps(out, indent=1)

@@ -116,7 +116,7 @@ class PouringSpec(TaskSpec):
         0.0158 -> 0.0179 l (the marginal likelihood picks a noise of ~0.1 there anyway).
         """
         if method == "gpr":
-            return {"noise_level_bounds": (0.1, 1.0)}
+            return {"noise_level_bounds": (0.01, 1.0)}
         return {}
 
     def search_config(self, **overrides):
@@ -227,7 +227,8 @@ class PouringSpec(TaskSpec):
 
         return StructuredSearchConfig(**{"threshold": 0.90, "max_executions": 40, **SEARCH_VARIANTS["informed"],
                                          "weight_noise": 0.0, "stop_without_reward": 2, "n_best": 5,
-                                         "query_noise": (0.05, 0.05, 0.1), **overrides})
+                                         "query_noise": (0.05, 0.05, 0.1), "n_rollouts_close": 2,
+                                         "close_margin": 0.05, **overrides})
 
     def render(self, task, query, out, seed: int = 0, fps: float = 10.0, width: int = 640, height: int = 480):
         """The teacher's pour at ``query`` as a GIF; summary: frames, the scale's reading (litres), seconds."""
