@@ -96,7 +96,23 @@ class PouringSpec(TaskSpec):
         return np.array([chain.fk(row)[0] for row in np.asarray(q, dtype=float)])
 
     def generalizer_options(self, method: str) -> dict:
-        """GPR with a noise variance of at least 0.1 (standardized outputs); LWR with the library's defaults.
+        """GPR with a noise variance of at least 0.01 (standardized outputs); LWR with the library's defaults.
+
+        Chosen again under the calibrated flow law, on the tuning seeds 100-103 only (each one's
+        database of 8 demonstrations and 24 movements practised with the floor 0.1, its 15-16 test
+        queries, 2 trials each; simulator's truth; ``benchmarks/tune_pouring_gpr_noise.py``, JSON
+        ``benchmarks/results/pouring_gpr_noise_floor_law_seeds100-103.json``): floor 0.01 / 0.03 /
+        0.1 gave mean fill error after expansion 0.0099 / 0.0121 / 0.0161 l, lower on every seed,
+        at a spill of 0.0002-0.0003 l for all three (LWR 0.0162 l). The law's discharge falls
+        with the volume left, so the movement that pours 0.2 l bends more along the volume than
+        under a constant coefficient; the fitted length scale along it stays near 2.4 standardized
+        units, and a noise of 0.1 averaged the practised movements at v ~ 0.53 l into a pour 0.020 l
+        off (0.006 l at 0.77 l; seeds 0-9 under the floor 0.1), where each of them was within
+        0.02 l and their signed errors averaged +0.003 l. Whole expansions of the tuning seeds
+        (24 new movements) with the floor 0.01 needed 3.29 / 4.54 / 3.71 / 5.79 executions per
+        accepted movement against 6.00 / 6.00 / 6.62 / 5.38 with 0.1 (``search_config``).
+
+        What follows was measured with the earlier constant C_d 0.4 and chose the floor 0.1.
 
         A practised movement is accepted on one noisy trial (six accepted movements of a
         reproduction, each re-executed in 8 new trials: mean R 0.82-0.98, std 0.01-0.03 for
@@ -121,10 +137,24 @@ class PouringSpec(TaskSpec):
 
     def search_config(self, **overrides):
         """Threshold R >= 0.90 (filling error plus spill within 0.02 l); budget 40 executions; the informed search
-        with the volume explored twice as widely as the glass position.
+        with the volume explored twice as widely as the glass position, and 2 rollouts instead of 4 in an
+        epoch whose latest evaluation lies within 0.05 of the threshold.
 
-        With the calibrated flow law (C_d(V) = 0.47 (V / 1 l)^0.69) the search was chosen again on
-        the tuning seeds 100-103 only (whole expansions, 24 new movements,
+        With the GPR's noise floor at 0.01 (``generalizer_options``) the search was chosen on the
+        tuning seeds 100-103 only (whole expansions, 24 new movements,
+        ``benchmarks/tune_pouring_expansion.py``, JSON
+        ``benchmarks/results/pouring_expansion_tuning_law2_seeds100-103.json``), executions per
+        accepted movement, seeds 100 / 101 / 102 / 103: the search below with 4 rollouts always
+        3.29 / 4.54 / 3.71 / 5.79 (GPR's spill after expansion up to 0.0049 l); **with 2 rollouts
+        close to the threshold 3.50 / 4.25 / 4.25 / 4.38** (fill error after expansion
+        0.007-0.012 l, spill at most 0.0013 l; paired against the floor 0.1 with 4 rollouts always
+        -1.91 [-3.0, -0.81]); floor 0.03 3.29 / 5.96 / 4.75 / 4.75. With the floor 0.1, 2 rollouts
+        close to the threshold gave 6.75 / 5.21 / 6.00 / 4.75, a bound of 0.005 l on the spill
+        an accepted pour may read 6.42 / 6.21 / 7.04 / 5.38, the volume explored at 0.15 8.29 /
+        7.83 / 6.42 / 6.42, against 6.00 / 6.00 / 6.62 / 5.38.
+
+        Before that, with the GPR's floor at 0.1 and the calibrated flow law (C_d(V) = 0.47 (V / 1 l)^0.69),
+        the search was chosen on the tuning seeds 100-103 only (whole expansions, 24 new movements,
         ``benchmarks/tune_pouring_expansion.py``, JSON
         ``benchmarks/results/pouring_expansion_tuning_law_seeds100-103.json``), executions per
         accepted movement, seeds 100 / 101 / 102 / 103: R >= 0.90 6.62 / 8.04 / 7.46 / 6.00 (GPR's
