@@ -340,7 +340,7 @@ class StructuredSearchConfig:
 _DEFAULTS = StructuredSearchConfig()
 #: Named settings of what the search takes from the structure (``kinpractice practice|reproduce --search``):
 #: "plain" is the search as the paper writes it, every exploration and weighting setting at the
-#: library's defaults (K, the query, goal, duration and weight exploration, raw rewards as PoWER's
+#: library's defaults (K in every epoch, the query, goal, duration and weight exploration, raw rewards as PoWER's
 #: weights over its 10 best rollouts, the design's order); "informed" uses exponentiated PoWER weights and the generalizer's
 #: predictive std to order the practice (certain-first), and a task's own step sizes stay as its
 #: ``search_config`` sets them (the exploration scaling by the predictive std,
@@ -349,7 +349,8 @@ _DEFAULTS = StructuredSearchConfig()
 SEARCH_VARIANTS = {
     "plain": {"power_h": None, "uncertainty_scaled": False, "order": "sequence",
               **{name: getattr(_DEFAULTS, name) for name in
-                 ("n_rollouts", "n_best", "query_noise", "goal_noise", "duration_noise", "weight_noise")}},
+                 ("n_rollouts", "n_rollouts_close", "close_margin", "n_best", "query_noise", "goal_noise",
+                  "duration_noise", "weight_noise")}},
     "informed": {"power_h": 10.0, "order": "certain-first"},
 }
 
