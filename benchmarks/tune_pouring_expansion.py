@@ -78,8 +78,8 @@ CANDIDATES = {
                                                 "gpr": {"noise_level_bounds": (0.01, 1.0)}},
 }
 CANDIDATES = {name: {"query_noise": 0.05, **overrides} for name, overrides in CANDIDATES.items()}
-#: Where a candidate names no "gpr" options, GPR has the task's (``PouringSpec.generalizer_options``):
-#: a name means the same generalizer whatever the task's default.
+#: Where a candidate names no "gpr" options, GPR has the floor 0.1 every candidate before the floor's
+#: own tuning ran with, so a name means the same generalizer whatever the task's default.
 _GPR_DEFAULT = {"noise_level_bounds": (0.1, 1.0)}
 
 

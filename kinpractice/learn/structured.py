@@ -198,8 +198,9 @@ class StructuredSearchConfig:
         R >= 0.95 it did not help: 2 rollouts within 0.05 of the threshold gave
         4.96 / 8.79 / 8.17 / 9.26 executions per accepted movement, within 0.10
         5.96 / 12.30 / 11.52 / 8.50, always 4 5.58 / 12.62 / 7.67 / 7.46. At
-        R >= 0.90 with the GPR's noise floor at 0.01, 2 within 0.05 gave 3.50 / 4.25 / 4.25 / 4.38 against 3.29 /
-        4.54 / 3.71 / 5.79 (pouring's default since).
+        R >= 0.90 with the GPR's noise floor at 0.01, 2 within 0.05 gave
+        3.50 / 4.25 / 4.25 / 4.38 against 3.29 / 4.54 / 3.71 / 5.79 (pouring's
+        default since).
     close_margin : float
         How far below the threshold an evaluation counts as close (reward units).
     reading_limits : dict of str to float, or None
