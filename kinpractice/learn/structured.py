@@ -341,8 +341,8 @@ class StructuredSearchConfig:
 _DEFAULTS = StructuredSearchConfig()
 #: Named settings of what the search takes from the structure (``kinpractice practice|reproduce --search``):
 #: "plain" is the search as the paper writes it, every exploration and weighting setting at the
-#: library's defaults (K in every epoch, the query, goal, duration and weight exploration, raw rewards as PoWER's
-#: weights over its 10 best rollouts, the design's order); "informed" uses exponentiated PoWER weights and the generalizer's
+#: library's defaults (K in every epoch, the query, goal, duration and weight exploration, raw rewards as
+#: PoWER's weights over its 10 best rollouts, the design's order); "informed" uses exponentiated PoWER weights and the generalizer's
 #: predictive std to order the practice (certain-first), and a task's own step sizes stay as its
 #: ``search_config`` sets them (the exploration scaling by the predictive std,
 #: ``uncertainty_scaled``, is left out: on the synthetic reaching task it changed nothing

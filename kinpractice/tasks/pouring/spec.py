@@ -103,9 +103,10 @@ class PouringSpec(TaskSpec):
         queries, 2 trials each; simulator's truth; ``benchmarks/tune_pouring_gpr_noise.py``, JSON
         ``benchmarks/results/pouring_gpr_noise_floor_law_seeds100-103.json``): floor 0.01 / 0.03 /
         0.1 gave mean fill error after expansion 0.0099 / 0.0121 / 0.0161 l, lower on every seed,
-        at a spill of 0.0002-0.0003 l for all three (LWR 0.0162 l). A noise of 0.1 averaged the practised movements at
-        v ~ 0.53 l into a pour 0.020 l off (0.006 l at 0.77 l; seeds 0-9 under the floor 0.1), where each of them was within
-        0.02 l and their signed errors averaged +0.003 l. Whole expansions of the tuning seeds
+        at a spill of 0.0002-0.0003 l for all three (LWR 0.0162 l). A noise of 0.1 averaged the
+        practised movements at v ~ 0.53 l into a pour 0.020 l off (0.006 l at 0.77 l; seeds 0-9
+        under the floor 0.1), where each of them was within 0.02 l and their signed errors
+        averaged +0.003 l. Whole expansions of the tuning seeds
         (24 new movements) with the floor 0.01 needed 3.29 / 4.54 / 3.71 / 5.79 executions per
         accepted movement against 6.00 / 6.00 / 6.62 / 5.38 with 0.1 (``search_config``).
 
