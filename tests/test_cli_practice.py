@@ -93,6 +93,30 @@ def test_evaluate_json(tmp_path, demo_db, capsys):
     assert len(table) == 2 + 4 + 1 and table[-1].strip().startswith("mean R")
 
 
+def test_evaluate_in_several_trials_reports_each_and_their_mean(tmp_path, demo_db, capsys):
+    qfile = tmp_path / "q.json"
+    qfile.write_text(json.dumps([[0.5, 0.25, 0.0], [0.4, 0.3, 0.2]]))
+    base = ["evaluate", "reach3", "--db", str(demo_db), "--queries", str(qfile), "--backend", "serial", "--json"]
+    singles = []
+    for seed in (3, 4, 5):
+        assert main(base + ["--seed", str(seed)]) == 0
+        singles.append(json.loads(capsys.readouterr().out))
+    assert main(base + ["--seed", "3", "--trials", "3"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    # Trial k is the single evaluation with the seed 3 + k, rollout for rollout.
+    assert [t["seed"] for t in report["trials"]] == [3, 4, 5]
+    for trial, single in zip(report["trials"], singles):
+        assert trial["queries"] == single["queries"] and trial["mean"] == single["mean"]
+    for k in ("reward", "distance_m"):
+        values = [s["mean"][k] for s in singles]
+        assert report["over_trials"]["mean"][k] == pytest.approx(np.mean(values), rel=1e-12)
+        assert report["over_trials"]["std"][k] == pytest.approx(np.std(values, ddof=1), rel=1e-12)
+    assert main(base[:-1] + ["--trials", "2"]) == 0
+    table = capsys.readouterr().out.splitlines()
+    assert len(table) == 1 + 2 + 2 and table[-2].strip().startswith("mean over trials: reward")
+    one_line_error(capsys, base + ["--trials", "0"])
+
+
 def one_line_error(capsys, argv):
     capsys.readouterr()
     assert main(argv) == 2

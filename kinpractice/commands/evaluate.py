@@ -25,6 +25,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--quick", action="store_true", help="fewer default test queries")
     parser.add_argument("--method", choices=("gpr", "lwr"), default="gpr", help="generalization method (default gpr)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the rollouts (default 0)")
+    parser.add_argument("--trials", type=int, default=1,
+                        help="execute every query in this many trials, trial k with the seed SEED + k, and "
+                        "report the mean and std over the trials (default 1)")
     add_backend_options(parser)
     parser.add_argument("--json", action="store_true", help="print the result as JSON")
     add_sensor_option(parser)
@@ -33,7 +36,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from kinpractice.experiments.console import stdout_to_stderr
-    from kinpractice.experiments.evaluation import evaluate_generalization, load_queries_file, make_generalizer
+    from kinpractice.experiments.evaluation import (
+        evaluate_generalization,
+        evaluate_trials,
+        load_queries_file,
+        make_generalizer,
+    )
     from kinpractice.knowledge import KnowledgeBase
     from kinpractice.learn import fit_generalizer, make_backend
 
@@ -42,6 +50,8 @@ def run(args: argparse.Namespace) -> int:
     experiment = spec_of(args)
     apply_sensor_option(experiment, args)
     check_workers(args)
+    if args.trials < 1:
+        raise ValueError(f"--trials must be at least 1, got {args.trials}")
     task = experiment.make_task()
     queries = None
     if args.queries is not None:
@@ -55,15 +65,39 @@ def run(args: argparse.Namespace) -> int:
             queries = experiment.test_queries(task, kb.queries(task.name, "demonstration"), quick=args.quick,
                                               avoid=kb.queries(task.name))
     with stdout_to_stderr(), make_backend(args.backend, args.workers) as backend:
-        result = evaluate_generalization(task, generalizer, queries, metrics=experiment.metrics, seed=args.seed,
-                                         backend=backend)
+        if args.trials == 1:
+            result = evaluate_generalization(task, generalizer, queries, metrics=experiment.metrics, seed=args.seed,
+                                             backend=backend)
+        else:
+            result = evaluate_trials(task, generalizer, queries, seeds=range(args.seed, args.seed + args.trials),
+                                     metrics=experiment.metrics, backend=backend)
     report = {"task": task.name, "db": str(args.db), "method": args.method, "examples": n_examples,
               "units": {"reward": "1", **experiment.metric_units}, **result}
     if args.json:
         print(json.dumps(report, indent=1))
-    else:
+    elif args.trials == 1:
         print(format_evaluation(report, task.query_space))
+    else:
+        print(format_trials(report))
     return 0
+
+
+def format_trials(report: dict) -> str:
+    """One line per trial with its means, then the mean and std over the trials."""
+    units = {k: ("" if u == "1" else u) for k, u in report["units"].items()}
+    over = report["over_trials"]
+    n_queries = report["trials"][0]["rollouts"]
+
+    def cells(mean):
+        return ", ".join(f"{k} {v:.4f} {units.get(k, '')}".rstrip() if v is not None else f"{k} -"
+                         for k, v in mean.items())
+
+    lines = [f"{report['task']}: generalization ({report['method']}, {report['examples']} examples) at "
+             f"{n_queries} test queries in {len(report['trials'])} trials"]
+    lines += [f"  seed {t['seed']}: {cells(t['mean'])}" for t in report["trials"]]
+    lines.append(f"  mean over trials: {cells(over['mean'])}")
+    lines.append(f"  std over trials:  {cells(over['std'])}")
+    return "\n".join(lines)
 
 
 def format_evaluation(report: dict, query_space) -> str:

@@ -15,7 +15,7 @@ import numpy as np
 from kinpractice.learn.backends import make_backend, rollout_seed
 from kinpractice.tasks.base import load_queries_file
 
-__all__ = ["evaluate_generalization", "load_queries_file", "make_generalizer", "GENERALIZERS", "EVALUATION_SEED_KEY"]
+__all__ = ["evaluate_generalization", "evaluate_trials", "load_queries_file", "make_generalizer", "GENERALIZERS", "EVALUATION_SEED_KEY"]
 
 #: Generalizer names of the command line.
 GENERALIZERS = ("gpr", "lwr")
@@ -106,3 +106,31 @@ def evaluate_generalization(task, generalizer, queries, *, metrics=None, seed: i
     mean = {"reward": _mean(r["reward"] for r in rows)}
     mean.update({k: _mean(r[k] for r in rows) for k in names})
     return {"queries": rows, "mean": mean, "rollouts": len(rows), "failures": sum(r["failure"] is not None for r in rows)}
+
+
+def evaluate_trials(task, generalizer, queries, *, seeds, metrics=None, backend="serial") -> dict:
+    """:func:`evaluate_generalization` once per run seed in ``seeds``: every trial draws its own world.
+
+    With a task whose trials vary (pouring's glass position, liquid and grasp), one execution per
+    test query measures a spill or a fill error of that trial; the mean over trials estimates what
+    the generalized movements give on average.
+
+    Returns
+    -------
+    dict
+        ``{"trials": [<evaluate_generalization result> + {"seed"}, ...], "over_trials": {"mean": {...},
+        "std": {...}}}``: the mean and sample std over the trials of each trial's mean (std 0 for one
+        trial); a quantity no rollout of a trial has (every rollout failed) is left out of that trial.
+    """
+    seeds = [int(s) for s in seeds]
+    if not seeds:
+        raise ValueError("seeds must name at least one run seed")
+    trials = [{"seed": s, **evaluate_generalization(task, generalizer, queries, metrics=metrics, seed=s,
+                                                    backend=backend)} for s in seeds]
+    names = list(trials[0]["mean"])
+    mean, std = {}, {}
+    for k in names:
+        values = [t["mean"][k] for t in trials if t["mean"].get(k) is not None]
+        mean[k] = float(np.mean(values)) if values else None
+        std[k] = float(np.std(values, ddof=1)) if len(values) > 1 else (0.0 if values else None)
+    return {"trials": trials, "over_trials": {"mean": mean, "std": std}}
