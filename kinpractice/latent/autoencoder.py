@@ -331,23 +331,29 @@ class Autoencoder(LatentCodec):
                 f"{path!r} encodes parameter vectors of {input_dim} values, but {expected_input_dim} "
                 f"were expected: the model was trained for a different movement representation"
             )
+        # The stored arrays, not the metadata alone, say how large the network is: checking them
+        # first keeps a file that claims huge layers from allocating them.
+        norm_mean = require_array(arrays, "norm.mean", (input_dim,), path)
+        norm_scale = require_array(arrays, "norm.scale", (input_dim,), path)
+        latent_low = require_array(arrays, "latent.low", (latent_dim,), path)
+        latent_high = require_array(arrays, "latent.high", (latent_dim,), path)
+        state = {}
+        for part, sizes in (("encoder", [input_dim, *hidden, latent_dim]),
+                            ("decoder", [latent_dim, *reversed(hidden), input_dim])):
+            # nn.Sequential numbers a Linear and the Tanh after it: the j-th Linear is entry 2 j.
+            for j, (a, b) in enumerate(zip(sizes[:-1], sizes[1:])):
+                for name, shape in (("weight", (b, a)), ("bias", (b,))):
+                    key = f"{part}.{2 * j}.{name}"
+                    arr = require_array(arrays, f"net.{key}", shape, path)
+                    state[key] = torch.from_numpy(np.ascontiguousarray(arr, dtype=np.float32))
         model = cls(latent_dim=latent_dim, hidden=hidden, input_dim=input_dim, seed=seed,
                     std_floor=floor, input_layout=meta.get("input_layout"))
         model._build(input_dim)
-        expected = model._net.state_dict()
-        state = {}
-        for key, ref in expected.items():
-            arr = require_array(arrays, f"net.{key}", tuple(ref.shape), path)
-            state[key] = torch.from_numpy(np.ascontiguousarray(arr, dtype=np.float32))
         model._net.load_state_dict(state, strict=True)
         model._net.eval()
-        model.scaler_ = Standardizer.from_arrays(
-            require_array(arrays, "norm.mean", (input_dim,), path),
-            require_array(arrays, "norm.scale", (input_dim,), path),
-            floor,
-        )
-        model.latent_low_ = require_array(arrays, "latent.low", (latent_dim,), path).astype(float)
-        model.latent_high_ = require_array(arrays, "latent.high", (latent_dim,), path).astype(float)
+        model.scaler_ = Standardizer.from_arrays(norm_mean, norm_scale, floor)
+        model.latent_low_ = latent_low.astype(float)
+        model.latent_high_ = latent_high.astype(float)
         if meta.get("history") is not None:
             model.history_ = meta["history"]
         return model
