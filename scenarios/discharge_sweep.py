@@ -39,9 +39,9 @@ class DischargeSpec(PouringSpec):
         from kinpractice.tasks.pouring.config import PouringConfig
         from kinpractice.tasks.pouring.task import PouringTask
 
-        return PouringTask(config=PouringConfig(discharge_coefficient=self.discharge_coefficient,
-                                                         discharge_volume_exponent=self.volume_exponent),
-                           sensors=self.sensors)
+        config = PouringConfig(discharge_coefficient=self.discharge_coefficient,
+                               discharge_volume_exponent=self.volume_exponent)
+        return PouringTask(config=config, sensors=self.sensors)
 
 
 def _row(summary: dict) -> dict:

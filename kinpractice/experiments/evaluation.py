@@ -15,7 +15,8 @@ import numpy as np
 from kinpractice.learn.backends import make_backend, rollout_seed
 from kinpractice.tasks.base import load_queries_file
 
-__all__ = ["evaluate_generalization", "evaluate_trials", "load_queries_file", "make_generalizer", "GENERALIZERS", "EVALUATION_SEED_KEY"]
+__all__ = ["evaluate_generalization", "evaluate_trials", "load_queries_file", "make_generalizer", "GENERALIZERS",
+           "EVALUATION_SEED_KEY"]
 
 #: Generalizer names of the command line.
 GENERALIZERS = ("gpr", "lwr")
