@@ -27,6 +27,28 @@ def test_update_is_reward_weighted_average_of_best_rollouts():
     assert thetas.shape == (2, 2) and rewards.tolist() == [1.5, 0.5]
 
 
+def test_memory_forgets_old_rollouts_and_keeps_the_best_of_the_window():
+    p = PoWER(np.zeros(2), 0.1, n_best=2, rng=np.random.default_rng(0), memory=3)
+    p.tell([1.0, 0.0], 0.9)  # a lucky early draw
+    p.tell([0.0, 1.0], 0.3)
+    p.tell([2.0, 2.0], 0.1)
+    # Window: all three; kept: the best two. (0.9 [1,0] + 0.3 [0,1]) / 1.2 exactly.
+    np.testing.assert_allclose(p.mean, [0.75, 0.25], atol=1e-12)
+    p.tell([4.0, 0.0], 0.1)  # the 0.9 draw leaves the window
+    thetas, rewards = p.kept
+    assert rewards.tolist() == [0.3, 0.1] and thetas[1].tolist() == [2.0, 2.0]  # equal rewards: the earlier first
+    np.testing.assert_allclose(p.mean, (0.3 * np.array([0.0, 1.0]) + 0.1 * np.array([2.0, 2.0])) / 0.4, atol=1e-12)
+    assert p.best[1] == 0.3
+    # Without a memory the lucky draw stays kept for good.
+    q = PoWER(np.zeros(2), 0.1, n_best=2, rng=np.random.default_rng(0))
+    for theta, r in (([1.0, 0.0], 0.9), ([0.0, 1.0], 0.3), ([2.0, 2.0], 0.1), ([4.0, 0.0], 0.1)):
+        q.tell(theta, r)
+    assert q.kept[1].tolist() == [0.9, 0.3]
+    for bad in (0, -1, 2.5):
+        with pytest.raises(ValueError, match="memory"):
+            PoWER(np.zeros(2), 0.1, rng=np.random.default_rng(0), memory=bad)
+
+
 def test_zero_rewards_leave_mean_unchanged_and_negative_rewards_rejected():
     p = PoWER([0.2, 0.3], [0.1, 0.2], rng=np.random.default_rng(1))
     p.tell([1.0, 1.0], 0.0)

@@ -488,6 +488,17 @@ def test_search_with_some_reward_does_not_give_up(gpr):
     assert res.executions == 21
 
 
+def test_power_memory_as_long_as_the_budget_is_the_search_without_one(gpr):
+    base = dict(threshold=0.999, max_executions=21, power_h=10.0)
+    runs = [structured_search(TASK, gpr, BETWEEN[0], config=StructuredSearchConfig(**base, power_memory=memory),
+                              seed=3, backend="serial") for memory in (None, 21, 4)]
+    assert runs[0].rewards == runs[1].rewards  # a window holding every execution forgets nothing
+    assert runs[2].rewards[:5] == runs[0].rewards[:5]  # step 1 and the first epoch draw from the same mean
+    assert runs[2].rewards != runs[0].rewards  # then a window of 4 moves the mean elsewhere
+    with pytest.raises(ValueError, match="power_memory"):
+        StructuredSearchConfig(power_memory=0).validate()
+
+
 def test_stop_without_reward_is_validated():
     with pytest.raises(ValueError, match="stop_without_reward"):
         StructuredSearchConfig(stop_without_reward=0).validate()

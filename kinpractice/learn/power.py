@@ -61,6 +61,15 @@ class PoWER:
         Correlated exploration: :meth:`ask` returns ``mean + sigma * (M @ eps)``
         with eps ~ N(0, I_m) (m may be larger or smaller than n). None (default):
         independent noise, ``mean + sigma * eps``.
+    h : float, optional
+        Sharpness of the exponentiated importance weights (see the module
+        docstring); None: the rewards themselves.
+    memory : int, optional
+        Keep the ``n_best`` best among only the last ``memory`` rollouts told
+        (None: among all, as in Kober's sample code). With a noisy return, the
+        best rollouts of the whole run are the luckiest draws, and once they
+        are kept no later rollout near them scores higher, so the mean stays
+        where they were; a window forgets them.
 
     Attributes
     ----------
@@ -79,6 +88,7 @@ class PoWER:
         decay: float = 1.0,
         noise_matrix=None,
         h: float | None = None,
+        memory: int | None = None,
     ) -> None:
         m = np.array(mean, dtype=float)
         if m.ndim != 1 or m.size == 0 or not np.all(np.isfinite(m)):
@@ -103,7 +113,12 @@ class PoWER:
                 raise ValueError("PoWER noise_matrix must be finite")
         if h is not None and not (np.isfinite(h) and h > 0):
             raise ValueError(f"PoWER h must be None or a positive number, got {h!r}")
+        if memory is not None and (int(memory) != memory or memory < 1):
+            raise ValueError(f"PoWER memory must be None or a positive integer (rollouts), got {memory!r}")
         self.h = None if h is None else float(h)
+        self.memory = None if memory is None else int(memory)
+        # With a memory: the last ``memory`` rollouts told, oldest first.
+        self._recent: list[tuple[np.ndarray, float]] = []
         self.noise_matrix = noise_matrix
         self._mean = m
         self.sigma = s
@@ -126,7 +141,7 @@ class PoWER:
 
     @property
     def best(self) -> tuple[np.ndarray, float] | None:
-        """``(theta, reward)`` of the highest-reward rollout told so far, or None before any."""
+        """``(theta, reward)`` of the highest-reward kept rollout (of all told, or of the last ``memory``), or None before any."""
         if not self._rewards:
             return None
         return self._thetas[0].copy(), self._rewards[0]
@@ -166,13 +181,20 @@ class PoWER:
             raise ValueError(
                 f"PoWER rewards must be finite and non-negative (it weights offsets by them), got {reward!r}"
             )
-        pos = 0
-        while pos < len(self._rewards) and self._rewards[pos] >= r:
-            pos += 1
-        self._thetas.insert(pos, th)
-        self._rewards.insert(pos, r)
-        del self._thetas[self.n_best :]
-        del self._rewards[self.n_best :]
+        if self.memory is None:
+            pos = 0
+            while pos < len(self._rewards) and self._rewards[pos] >= r:
+                pos += 1
+            self._thetas.insert(pos, th)
+            self._rewards.insert(pos, r)
+            del self._thetas[self.n_best :]
+            del self._rewards[self.n_best :]
+        else:
+            self._recent = (self._recent + [(th, r)])[-self.memory :]
+            # A stable sort by decreasing reward: of equal rewards the earlier rollout comes first.
+            order = sorted(range(len(self._recent)), key=lambda i: -self._recent[i][1])[: self.n_best]
+            self._thetas = [self._recent[i][0] for i in order]
+            self._rewards = [self._recent[i][1] for i in order]
         self.n_told += 1
         self._update()
         self.sigma = self.sigma * self.decay

@@ -236,6 +236,14 @@ class StructuredSearchConfig:
         smallest (LWR: nearest to a query in the database), so each search
         starts where ``G`` is best determined and the database grows
         outwards from what it knows.
+    power_memory : int or None
+        PoWER keeps its ``n_best`` among only the last this many executions of
+        the search (:class:`~kinpractice.learn.power.PoWER` ``memory``; None:
+        among all of them). A trial's reward varies from trial to trial, and
+        the kept executions that score highest early on may be lucky draws:
+        with exponentiated weights the mean sits on them, and no later
+        execution near them scores higher, so the search explores around the
+        same point epoch after epoch.
     stop_without_reward : int or None
         Give up after this many epochs if no execution so far has scored above
         0 (None: spend the whole budget). With every reward 0, PoWER's
@@ -276,6 +284,7 @@ class StructuredSearchConfig:
     reward_noise: float = 0.02
     model_radius: float = 2.0
     order: str = "sequence"
+    power_memory: int | None = None
     stop_without_reward: int | None = None
 
     def validate(self) -> None:
@@ -327,6 +336,9 @@ class StructuredSearchConfig:
             v = getattr(self, name)
             if not (np.isfinite(v) and v > 0):
                 raise ValueError(f"{name} must be a positive number, got {v!r}")
+        v = self.power_memory
+        if v is not None and (int(v) != v or v < 1):
+            raise ValueError(f"power_memory must be None or a positive integer (executions), got {v!r}")
         if self.order not in PRACTICE_ORDERS:
             raise ValueError(f"order must be one of {PRACTICE_ORDERS}, got {self.order!r}")
         v = self.stop_without_reward
@@ -350,8 +362,8 @@ _DEFAULTS = StructuredSearchConfig()
 SEARCH_VARIANTS = {
     "plain": {"power_h": None, "uncertainty_scaled": False, "order": "sequence",
               **{name: getattr(_DEFAULTS, name) for name in
-                 ("n_rollouts", "n_rollouts_close", "close_margin", "n_best", "query_noise", "goal_noise",
-                  "duration_noise", "weight_noise")}},
+                 ("n_rollouts", "n_rollouts_close", "close_margin", "n_best", "power_memory", "query_noise",
+                  "goal_noise", "duration_noise", "weight_noise")}},
     "informed": {"power_h": 10.0, "order": "certain-first"},
 }
 
@@ -733,7 +745,8 @@ def _search(task, gen, q_target, cfg, seed, runner, callback) -> SearchResult:
     sigma = scale * np.concatenate(
         [_per_dim(cfg.query_noise, m, "query_noise"), _per_dim(cfg.goal_noise, dof, "goal_noise"), [cfg.duration_noise]]
     )
-    power = PoWER(theta0, sigma, n_best=cfg.n_best, rng=rng, decay=cfg.power_decay, h=cfg.power_h)
+    power = PoWER(theta0, sigma, n_best=cfg.n_best, rng=rng, decay=cfg.power_decay, h=cfg.power_h,
+                  memory=cfg.power_memory)
     power.tell(theta0, r0)
     rms_w = np.sqrt(np.mean(np.asarray(w0) ** 2, axis=1))
     template = gen.template_
