@@ -6,11 +6,12 @@ resumable on its own: run the same command again after an interruption), then re
 accepted movements, executions per accepted movement (a rejected design point's executions
 count), and GPR's and LWR's fill error and spill at the test queries before and after the
 expansion (sensor readings and the simulator's truth), with the paired difference after - before
-and its 95 % t-interval over the seeds.
+and its 95 % t-interval over the seeds; with ``--test-trials N`` the same over the mean of N
+trials of every test query.
 
 Usage::
 
-    python scenarios/pouring_seeds.py --out runs --seeds 0 1 2 3 4 --add 40 --workers 1
+    python scenarios/pouring_seeds.py --out runs --seeds 0 1 2 3 4 --add 40 --workers 1 [--test-trials 5]
     python scenarios/pouring_seeds.py --out runs --collect --plot seeds.png   # only read the finished seeds
 """
 
@@ -47,6 +48,12 @@ def seed_row(summary: dict) -> dict:
     for method, ev in generalizers.items():
         row[method] = {m: [ev["before"]["mean"].get(m), ev["after"]["mean"].get(m)] for m in METRICS}
         row[method]["failed_pours"] = [ev["before"]["failures"], ev["after"]["failures"]]
+    trials = summary.get("test_trials")
+    if trials:
+        row["test_trials"] = {"seeds": trials["seeds"]}
+        for method in generalizers:
+            row["test_trials"][method] = {m: [trials[method]["before"]["mean"].get(m),
+                                              trials[method]["after"]["mean"].get(m)] for m in METRICS}
     return row
 
 
@@ -73,6 +80,14 @@ def aggregate(rows: list[dict]) -> dict:
         if all(method in r for r in rows):
             out[method] = {m: paired([r[method][m][0] for r in rows], [r[method][m][1] for r in rows])
                            for m in METRICS}
+    n_trials = {len(r["test_trials"]["seeds"]) for r in rows if "test_trials" in r}
+    if len(n_trials) == 1 and all("test_trials" in r for r in rows):
+        out["test_trials"] = {"trials": n_trials.pop()}
+        for method in ("gpr", "lwr"):
+            if all(method in r["test_trials"] for r in rows):
+                out["test_trials"][method] = {
+                    m: paired([r["test_trials"][method][m][0] for r in rows],
+                              [r["test_trials"][method][m][1] for r in rows]) for m in METRICS}
     return out
 
 
@@ -120,6 +135,8 @@ def main(argv=None) -> int:
     ap.add_argument("--add", type=int, default=40, help="new movements per seed (the paper: 40)")
     ap.add_argument("--quick", action="store_true", help="fewer test queries")
     ap.add_argument("--workers", type=int, default=1)
+    ap.add_argument("--test-trials", type=int, default=1, metavar="N",
+                    help="trials of every test query (reproduce --test-trials; default 1)")
     ap.add_argument("--collect", action="store_true", help="run nothing; report the finished seed folders")
     ap.add_argument("--json", type=Path, default=None, help="also write the report here")
     ap.add_argument("--plot", type=Path, default=None, help="also draw the seeds' results into this PNG")
@@ -131,7 +148,8 @@ def main(argv=None) -> int:
     if not args.collect:
         for seed in args.seeds:
             cmd = ["reproduce", "pouring", "--seed", str(seed), "--add", str(args.add), "--workers", str(args.workers),
-                   "--out", str(args.out / f"seed-{seed}")] + (["--quick"] if args.quick else [])
+                   "--out", str(args.out / f"seed-{seed}"), "--test-trials", str(args.test_trials)]
+            cmd += ["--quick"] if args.quick else []
             code = cli(cmd)
             if code:
                 return code
@@ -141,7 +159,7 @@ def main(argv=None) -> int:
     if not rows:
         print(f"no finished seed folder under {args.out}", file=sys.stderr)
         return 2
-    report = {"scenario": "pouring_seeds", "command": "kinpractice reproduce pouring --seed S --add N --workers W",
+    report = {"scenario": "pouring_seeds", "command": "kinpractice reproduce pouring --seed S --add N --workers W --test-trials T",
               "add": args.add, "quick": args.quick, "runs": rows, "over_seeds": aggregate(rows)}
     text = json.dumps(report, indent=1)
     if args.json is not None:

@@ -162,6 +162,17 @@ def test_reproduce_is_a_command_with_a_pouring_experiment(tmp_path, capsys):
     assert "not a directory" in one_line_error(capsys, ["reproduce", "pouring", "--out", str(not_a_dir)])
 
 
+def test_reproduce_test_trials_on_reach3_prints_their_spread(tmp_path, capsys):
+    out = tmp_path / "r"
+    argv = ["reproduce", "reach3", "--quick", "--add", "1", "--backend", "serial", "--out", str(out), "--seed", "2"]
+    assert "--test-trials must be a positive" in one_line_error(capsys, argv + ["--test-trials", "0"])
+    assert not (out / "summary.json").exists()
+    assert main(argv + ["--test-trials", "2"]) == 0
+    text = capsys.readouterr().out
+    assert "over 2 trials of every test query" in text and " +- " in text
+    assert json.loads((out / "summary.json").read_text())["test_trials"]["seeds"] == [2, 3]
+
+
 def test_c_level_stdout_is_moved_to_stderr(capfd):
     from kinpractice.experiments.console import stdout_to_stderr
 

@@ -15,7 +15,7 @@ from kinpractice.experiments import get_experiment
 from kinpractice.experiments.base import in_between_queries
 from kinpractice.experiments.evaluation import evaluate_generalization, load_queries_file, make_generalizer
 from kinpractice.experiments.figures import joint_path, most_moving_joint
-from kinpractice.experiments.pipeline import record_demonstrations, reproduce_structured
+from kinpractice.experiments.pipeline import fit_on_sources, record_demonstrations, reproduce_structured
 from kinpractice.experiments.synthetic import Reach3Experiment, Reach3Task, planar_fk, planar_ik
 from kinpractice.knowledge import KnowledgeBase
 from kinpractice.learn import dmp_from_movement, fit_generalizer
@@ -159,6 +159,37 @@ def test_reproduce_pipeline_writes_report_and_resumes(tmp_path):
     assert CountingTask.executions == first_run
     assert {k: v for k, v in again.items() if k != "wall_time_s"} == {
         k: v for k, v in summary.items() if k != "wall_time_s"}
+
+
+def test_reproduce_with_more_test_trials_reports_their_spread_and_keeps_the_first(tmp_path):
+    from kinpractice.experiments.evaluation import evaluate_trials
+
+    single = reproduce_structured(CountingExperiment(), tmp_path / "one", n_new=2, quick=True, backend="serial",
+                                  quiet=True, progress=False, seed=4)
+    CountingTask.executions = 0
+    summary = reproduce_structured(CountingExperiment(), tmp_path / "three", n_new=2, quick=True, backend="serial",
+                                   quiet=True, progress=False, seed=4, test_trials=3)
+    n_tests = summary["sizes"]["test_queries"]
+    # Two trials more of every test query, for both generalizers before and after.
+    assert CountingTask.executions == summary["expansion"]["total_executions"] + 3 * 4 * n_tests
+    assert summary["before"] == single["before"] and summary["after"] == single["after"]  # trial 0 is the paper's
+    trials = summary["test_trials"]
+    assert trials["seeds"] == [4, 5, 6]
+    with KnowledgeBase(tmp_path / "three" / "knowledge.db", readonly=True) as kb:
+        gen, _ = fit_on_sources("lwr", kb, "reach3")
+    queries = [r["query"] for r in summary["test_queries"]["after"]]
+    direct = evaluate_trials(CountingTask(), gen, queries, seeds=[4, 5, 6], metrics=CountingExperiment().metrics)
+    lwr = trials["lwr"]["after"]
+    # The same executions as `kinpractice evaluate --trials 3 --seed 4`: equal to rounding of the means.
+    assert set(lwr["mean"]) == set(direct["over_trials"]["mean"]) and len(lwr["mean"]) >= 2
+    for k in lwr["mean"]:
+        assert lwr["mean"][k] == pytest.approx(direct["over_trials"]["mean"][k], rel=1e-12, abs=1e-15)
+        assert lwr["std"][k] == pytest.approx(direct["over_trials"]["std"][k], rel=1e-9, abs=1e-15)
+    assert lwr["std"]["reward"] > 0  # the readings' noise differs from trial to trial
+    assert trials["gpr"]["after"]["per_trial"][0] == summary["after"]["mean"]
+    with pytest.raises(ValueError, match="test_trials"):
+        reproduce_structured(CountingExperiment(), tmp_path / "bad", n_new=2, quick=True, backend="serial",
+                             quiet=True, progress=False, test_trials=0)
 
 
 def test_most_moving_joint_and_paths(demo_db):

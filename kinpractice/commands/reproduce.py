@@ -135,6 +135,9 @@ def add_structured_arguments(parser: argparse.ArgumentParser, spec) -> None:
     parser.add_argument("--demos", type=Path, default=None, metavar="DB",
                         help="copy the demonstrations from this knowledge database (e.g. written by "
                         "`kinpractice record`) instead of recording them")
+    parser.add_argument("--test-trials", type=int, default=1, metavar="N",
+                        help="trials of every test query at each evaluation (default 1, as in the paper); with more, "
+                        "the summary also gives the mean and std over the trials (trial k: run seed SEED+k)")
     add_search_options(parser)
     parser.add_argument("--json", action="store_true", help="print summary.json instead of the short summary")
 
@@ -155,9 +158,12 @@ def run_structured(args: argparse.Namespace, task_name: str) -> int:
     n = args.add if args.add is not None else (spec.reproduce_new_quick if args.quick else spec.reproduce_new)
     if n < 1:
         raise ValueError(f"--add must be a positive number of new movements, got {n}")
+    if args.test_trials < 1:
+        raise ValueError(f"--test-trials must be a positive number of trials, got {args.test_trials}")
     with stdout_to_stderr():
         summary = reproduce_structured(spec, args.out, n_new=n, quick=args.quick, seed=args.seed, method=args.method,
-                                   config=cfg, backend=args.backend, workers=args.workers, demos_from=args.demos)
+                                       config=cfg, backend=args.backend, workers=args.workers, demos_from=args.demos,
+                                       test_trials=args.test_trials)
     print(json.dumps(summary, indent=1) if args.json else format_summary(summary, args.out))
     return 0
 
@@ -165,6 +171,14 @@ def run_structured(args: argparse.Namespace, task_name: str) -> int:
 def _fmt(v, unit: str = "") -> str:
     unit = "" if unit == "1" else unit  # dimensionless quantities (the reward) carry no unit word
     return "n/a" if v is None else (f"{v:.3f} {unit}".rstrip())
+
+
+def _fmt_spread(stage: dict, k: str, unit: str) -> str:
+    mean, std = stage["mean"].get(k), stage["std"].get(k)
+    if mean is None or std is None:
+        return _fmt(mean, unit)
+    unit = "" if unit == "1" else unit
+    return f"{mean:.3f} +- {std:.3f} {unit}".rstrip()
 
 
 def format_summary(summary: dict, out: Path) -> str:
@@ -183,6 +197,14 @@ def format_summary(summary: dict, out: Path) -> str:
         lines.append(f"  with {m} instead of {summary['method']}:")
         for k in ob:
             lines.append(f"    mean {k:<18} {_fmt(ob[k], units.get(k, '')):>12} -> {_fmt(oa.get(k), units.get(k, ''))}")
+    trials = summary.get("test_trials")
+    if trials:
+        lines.append(f"  over {len(trials['seeds'])} trials of every test query (mean +- std of the trials' means):")
+        for m in [summary["method"]] + list(summary.get("other_generalizers") or {}):
+            tb, ta = trials[m]["before"], trials[m]["after"]
+            for k in tb["mean"]:
+                lines.append(f"    {m} {k:<18} {_fmt_spread(tb, k, units.get(k, '')):>20} -> "
+                             f"{_fmt_spread(ta, k, units.get(k, ''))}")
     paper = summary.get("paper") or {}
     if paper:
         lines.append(f"  the paper ({paper.get('source', 'reference')}):")

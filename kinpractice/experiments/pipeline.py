@@ -104,6 +104,7 @@ def reproduce_structured(
     quiet: bool = False,
     callback=None,
     demos_from=None,
+    test_trials: int = 1,
 ) -> dict:
     """Run the structured-exploration paper's experiment for ``experiment`` and write the report folder ``out_dir``.
 
@@ -135,6 +136,14 @@ def reproduce_structured(
         A knowledge database whose demonstrations of the task are copied into
         the report's database (when it has none yet) instead of recording
         new ones, e.g. one written by ``kinpractice record``.
+    test_trials : int
+        Trials of every test query at each evaluation. The first (run seed
+        ``seed``) is the one ``before`` and ``after`` report, one execution per
+        test query as in the paper; with more, trial ``k`` uses the run seed
+        ``seed + k`` (as ``kinpractice evaluate --seed SEED+k``) and the summary's
+        ``test_trials`` holds the mean and std over the trials of each trial's
+        mean, per generalizer and stage. A task whose trials vary (pouring's
+        glass, liquid and grasp) measures in one trial that trial's spill.
 
     Returns
     -------
@@ -151,6 +160,8 @@ def reproduce_structured(
         raise ValueError(f"--out {out} exists and is not a directory")
     if int(n_new) != n_new or n_new < 1:
         raise ValueError(f"the number of new movements must be a positive integer, got {n_new!r}")
+    if isinstance(test_trials, bool) or int(test_trials) != test_trials or test_trials < 1:
+        raise ValueError(f"test_trials must be a positive integer (trials per test query), got {test_trials!r}")
     cfg = config if config is not None else experiment.search_config()
     cfg.validate()
     out.mkdir(parents=True, exist_ok=True)
@@ -196,12 +207,19 @@ def reproduce_structured(
                     "after": _evaluate(experiment, task, kb, other, test_queries, seed, runner,
                                        f"{RUN}:evaluation:after:{other}", ("demonstration", "practice")),
                 }
+            trials = None
+            if test_trials > 1:
+                _log(f"      {test_trials - 1} more trials of every test query", quiet)
+                trials = _trial_means(experiment, task, kb, test_queries, seed, runner, int(test_trials),
+                                      {method: {"before": before, "after": after}, **others}, method)
             _log("[5/5] figures", quiet)
             figures = _figures(experiment, task, kb, method, test_queries, before, after, out / "figures")
     finally:
         runner.close()
     summary = _summary(experiment, task, seed, method, quick, n_new, cfg, len(demo_ids), test_queries, before,
                        after, expansion, figures, time.perf_counter() - start)
+    if trials is not None:
+        summary["test_trials"] = trials
     summary["sensors"] = experiment.sensor_description(task)
     summary["physics"] = experiment.physics_description(task)
     summary["other_generalizers"] = {
@@ -214,6 +232,29 @@ def reproduce_structured(
 
     write_report(summary, summary["figures"], out / REPORT_NAME)
     return summary
+
+
+def _trial_means(experiment, task, kb, test_queries, seed, runner, n_trials, first: dict, method: str) -> dict:
+    """Trials 1 .. n_trials - 1 beside the first (``first``: generalizer -> stage -> evaluation) and, per
+    generalizer and stage, the mean and sample std over all trials of each trial's mean."""
+    seeds = [int(seed) + k for k in range(n_trials)]
+    out = {"seeds": seeds, "what": "per trial the mean over the test queries; then the mean and sample std of "
+                                   "those over the trials (trial k: run seed seed + k)"}
+    for name, stages in first.items():
+        # Cache keys beside the first trial's (the other generalizer's carry its name).
+        suffix = "" if name == method else f":{name}"
+        out[name] = {}
+        for stage, sources in (("before", ("demonstration",)), ("after", ("demonstration", "practice"))):
+            per_trial = [stages[stage]["mean"]] + [
+                _evaluate(experiment, task, kb, name, test_queries, s, runner,
+                          f"{RUN}:evaluation:{stage}{suffix}:seed-{s}", sources)["mean"] for s in seeds[1:]]
+            mean, std = {}, {}
+            for k in per_trial[0]:
+                values = [t[k] for t in per_trial if t.get(k) is not None]
+                mean[k] = float(np.mean(values)) if values else None
+                std[k] = float(np.std(values, ddof=1)) if len(values) > 1 else None
+            out[name][stage] = {"mean": mean, "std": std, "per_trial": per_trial}
+    return out
 
 
 def _check_same_reproduction(kb, task_name, out, n_new, method, seed, cfg, generalizer_options) -> None:
@@ -285,6 +326,7 @@ def _summary(experiment, task, seed, method, quick, n_new, cfg, n_demos, test_qu
                    "stop_without_reward": cfg.stop_without_reward,
                    "exploration_residual": cfg.exploration_residual,
                    "n_rollouts_close": cfg.n_rollouts_close, "close_margin": cfg.close_margin,
+                   "power_memory": cfg.power_memory,
                    "reading_limits": cfg.reading_limits, "evaluation": cfg.evaluation},
         "generalizer": as_stored(experiment.generalizer_options(method)),
         "before": {"examples": before["examples"], "mean": before["mean"], "failures": before["failures"]},

@@ -252,6 +252,18 @@ def _evaluation_table(summary: Mapping[str, Any]) -> str:
         out += [f'<td class="num">{html.escape(_fmt(_get(ev, "mean", m)))}</td>' for m in metrics]
         out.append("</tr>")
     out.append("</table>")
+    trials = summary.get("test_trials")
+    if isinstance(trials, Mapping) and trials.get("seeds"):
+        out.append(f"<h3>Over {len(trials['seeds'])} trials of every test query (mean &plusmn; std of the "
+                   "trials' means)</h3>")
+        out.append("<table><tr><th>generalizer</th><th>stage</th>"
+                   + "".join(f"<th>{html.escape(m)}</th>" for m in metrics) + "</tr>")
+        for method, stage, _ in stages:
+            ev = (trials.get(method) or {}).get(stage) or {}
+            cells = [f'<td class="num">{html.escape(_fmt(_get(ev, "mean", m)))} &plusmn; '
+                     f'{html.escape(_fmt(_get(ev, "std", m)))}</td>' for m in metrics]
+            out.append(f"<tr><td>{html.escape(str(method))}</td><td>{stage}</td>{''.join(cells)}</tr>")
+        out.append("</table>")
     return "\n".join(out)
 
 
