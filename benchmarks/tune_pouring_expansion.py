@@ -88,6 +88,9 @@ CANDIDATES = {
     "close-2-floor-0.01-residual-0.3-cap-1": {"n_best": 5, "threshold": 0.90, "query_noise": (0.05, 0.05, 0.1),
                                               "n_rollouts_close": 2, "close_margin": 0.05, "exploration_residual": 0.3,
                                               "uncertainty_cap": 1.0, "gpr": {"noise_level_bounds": (0.01, 1.0)}},
+    "close-2-floor-0.01-spill-0.005": {"n_best": 5, "threshold": 0.90, "query_noise": (0.05, 0.05, 0.1),
+                                       "n_rollouts_close": 2, "close_margin": 0.05, "reading_limits": {"spill_l": 0.005},
+                                       "gpr": {"noise_level_bounds": (0.01, 1.0)}},
 }
 CANDIDATES = {name: {"query_noise": 0.05, **overrides} for name, overrides in CANDIDATES.items()}
 #: Where a candidate names no "gpr" options, GPR has the floor 0.1 every candidate before the floor's

@@ -243,7 +243,13 @@ class StructuredSearchConfig:
         the kept executions that score highest early on may be lucky draws:
         with exponentiated weights the mean sits on them, and no later
         execution near them scores higher, so the search explores around the
-        same point epoch after epoch.
+        same point epoch after epoch. Measured on pouring (whole expansions of
+        the tuning seeds 100-107, 24 new movements, R >= 0.90, GPR's floor 0.01,
+        ``benchmarks/tune_pouring_expansion.py``) it did not help: executions per
+        accepted movement 6: 3.46 / 3.96 / 5.67 / 4.92 / 3.42 / 3.42 / 4.88 / 8.25
+        (mean 4.75), 12: 3.50 / 4.25 / 4.62 / 4.38 / 5.33 / 5.58 / 5.71 / 5.50
+        (4.86), all kept: 3.50 / 4.25 / 4.25 / 4.38 / 5.04 / 4.88 / 6.88 / 4.79
+        (4.75).
     stop_without_reward : int or None
         Give up after this many epochs if no execution so far has scored above
         0 (None: spend the whole budget). With every reward 0, PoWER's
