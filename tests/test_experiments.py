@@ -267,7 +267,7 @@ def test_the_plain_search_takes_nothing_from_the_tasks_tuning():
 
     library, informed, plain = StructuredSearchConfig(), cfg(None), cfg("plain")
     assert (informed.n_best, informed.weight_noise, informed.power_h, informed.order) == (5, 0.0, 10.0, "certain-first")
-    assert informed.n_rollouts_close == 2
+    assert informed.n_rollouts_close == 2 and informed.power_memory == 6
     for name in ("n_rollouts", "n_rollouts_close", "close_margin", "n_best", "power_memory", "query_noise",
                  "goal_noise", "duration_noise", "weight_noise", "power_h", "order", "uncertainty_scaled"):
         assert getattr(plain, name) == getattr(library, name), name

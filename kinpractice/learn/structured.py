@@ -185,7 +185,13 @@ class StructuredSearchConfig:
         ``benchmarks/tune_pouring_expansion.py``) it did not help: 0.1 gave
         8.08 / 9.12 executions per accepted movement, 0.2 8.71 / 10.58,
         constant exploration 8.67 / 9.12; there the trial-to-trial noise of
-        the reward, not the step size, limits the search.
+        the reward, not the step size, limits the search. Again at R >= 0.90
+        with GPR's floor 0.01 and 2 rollouts near the threshold, the scale
+        capped at 1 (``uncertainty_cap = 1``: only smaller steps), tuning seeds
+        100-107: 0.2 gave 4.42 / 6.41 / 5.29 / 3.96 / 4.00 / 3.54 / 5.96 / 4.83
+        (mean 4.80, 2 design points rejected on seed 101) against 3.50 / 4.25 /
+        4.25 / 4.38 / 5.04 / 4.88 / 6.88 / 4.79 (4.74) without; 0.3 on seeds
+        104-107 4.92 / 5.08 / 7.04 / 5.50.
     n_rollouts_close : int or None
         ``K`` of an epoch whose mean is already close to the threshold: when the
         latest evaluation (step 1 or 5) scored ``R >= threshold - close_margin``,
@@ -245,11 +251,13 @@ class StructuredSearchConfig:
         execution near them scores higher, so the search explores around the
         same point epoch after epoch. Measured on pouring (whole expansions of
         the tuning seeds 100-107, 24 new movements, R >= 0.90, GPR's floor 0.01,
-        ``benchmarks/tune_pouring_expansion.py``) it did not help: executions per
-        accepted movement 6: 3.46 / 3.96 / 5.67 / 4.92 / 3.42 / 3.42 / 4.88 / 8.25
-        (mean 4.75), 12: 3.50 / 4.25 / 4.62 / 4.38 / 5.33 / 5.58 / 5.71 / 5.50
-        (4.86), all kept: 3.50 / 4.25 / 4.25 / 4.38 / 5.04 / 4.88 / 6.88 / 4.79
-        (4.75).
+        ``benchmarks/tune_pouring_expansion.py``) it did not save executions:
+        executions per accepted movement with 6: 3.46 / 3.96 / 5.67 / 4.92 / 3.42 /
+        3.42 / 4.88 / 8.25 (mean 4.74), 12: 3.50 / 4.25 / 4.62 / 4.38 / 5.33 / 5.58
+        / 5.71 / 5.50 (4.86), all kept: 3.50 / 4.25 / 4.25 / 4.38 / 5.04 / 4.88 /
+        6.88 / 4.79 (4.74). With 6, GPR's spill after expansion stayed at most
+        0.0013 l on every tuning seed (all kept: 0.011 l on two), and pouring
+        takes 6 (``PouringSpec.search_config``).
     stop_without_reward : int or None
         Give up after this many epochs if no execution so far has scored above
         0 (None: spend the whole budget). With every reward 0, PoWER's

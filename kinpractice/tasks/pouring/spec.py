@@ -135,8 +135,24 @@ class PouringSpec(TaskSpec):
 
     def search_config(self, **overrides):
         """Threshold R >= 0.90 (filling error plus spill within 0.02 l); budget 40 executions; the informed search
-        with the volume explored twice as widely as the glass position, and 2 rollouts instead of 4 in an
-        epoch whose latest evaluation lies within 0.05 of the threshold.
+        with the volume explored twice as widely as the glass position, 2 rollouts instead of 4 in an
+        epoch whose latest evaluation lies within 0.05 of the threshold, and PoWER's 5 kept rollouts
+        taken from the search's last 6 executions.
+
+        The window (``power_memory = 6``) was chosen on the tuning seeds 100-107 (whole expansions, 24
+        new movements, ``benchmarks/tune_pouring_expansion.py``, JSON
+        ``benchmarks/results/pouring_expansion_tuning_law3_seeds100-107.json``) by the rule below:
+        of the searches tried, the one with the fewest executions that met both accuracy targets on
+        every tuning seed. Executions per accepted movement, seeds 100-107, and GPR's spill after
+        expansion: all executions kept 3.50 / 4.25 / 4.25 / 4.38 / 5.04 / 4.88 / 6.88 / 4.79 (mean
+        4.74; spill 0.0108 and 0.0109 l on seeds 105 and 106); **the last 6** 3.46 / 3.96 / 5.67 /
+        4.92 / 3.42 / 3.42 / 4.88 / 8.25 (4.74; spill at most 0.0013 l, fill error at most 0.012 l);
+        the last 12 3.50 / 4.25 / 4.62 / 4.38 / 5.33 / 5.58 / 5.71 / 5.50 (4.86; spill 0.0054 and
+        0.0061 l); the exploration scaled by ``(1 - R) / 0.2`` and capped at 1 (``exploration_residual``)
+        4.42 / 6.41 / 5.29 / 3.96 / 4.00 / 3.54 / 5.96 / 4.83 (4.80; 2 points rejected on seed 101,
+        spill 0.0058 l on 106); a bound of 0.005 l on the spill an accepted pour may read 4.00 / 4.25
+        / 4.46 / 4.62 / 5.04 / 5.04 / 7.38 / 5.29 (5.01; spill 0.0056 l on 106). The executions differ
+        by no more than the seeds do: paired, the last 6 minus all kept 0.00 [-1.52, +1.52].
 
         With the GPR's noise floor at 0.01 (``generalizer_options``) the search was chosen on the
         tuning seeds 100-103 only (whole expansions, 24 new movements,
@@ -256,7 +272,7 @@ class PouringSpec(TaskSpec):
         return StructuredSearchConfig(**{"threshold": 0.90, "max_executions": 40, **SEARCH_VARIANTS["informed"],
                                          "weight_noise": 0.0, "stop_without_reward": 2, "n_best": 5,
                                          "query_noise": (0.05, 0.05, 0.1), "n_rollouts_close": 2,
-                                         "close_margin": 0.05, **overrides})
+                                         "close_margin": 0.05, "power_memory": 6, **overrides})
 
     def render(self, task, query, out, seed: int = 0, fps: float = 10.0, width: int = 640, height: int = 480):
         """The teacher's pour at ``query`` as a GIF; summary: frames, the scale's reading (litres), seconds."""
