@@ -128,10 +128,20 @@ def evaluate_trials(task, generalizer, queries, *, seeds, metrics=None, backend=
         raise ValueError("seeds must name at least one run seed")
     trials = [{"seed": s, **evaluate_generalization(task, generalizer, queries, metrics=metrics, seed=s,
                                                     backend=backend)} for s in seeds]
-    names = list(trials[0]["mean"])
-    mean, std = {}, {}
-    for k in names:
-        values = [t["mean"][k] for t in trials if t["mean"].get(k) is not None]
-        mean[k] = float(np.mean(values)) if values else None
-        std[k] = float(np.std(values, ddof=1)) if len(values) > 1 else (0.0 if values else None)
+    mean, std = spread_over_trials([t["mean"] for t in trials])
+    std = {k: 0.0 if v is None and mean[k] is not None else v for k, v in std.items()}
     return {"trials": trials, "over_trials": {"mean": mean, "std": std}}
+
+
+def spread_over_trials(per_trial: list) -> tuple[dict, dict]:
+    """The mean and sample std over trials of each quantity in the first trial's means.
+
+    ``per_trial``: one dict of means per trial. A trial without a quantity (every rollout failed)
+    is left out of it; the std is None with fewer than two trials holding it.
+    """
+    mean, std = {}, {}
+    for k in per_trial[0]:
+        values = [t[k] for t in per_trial if t.get(k) is not None]
+        mean[k] = float(np.mean(values)) if values else None
+        std[k] = float(np.std(values, ddof=1)) if len(values) > 1 else None
+    return mean, std

@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from kinpractice.experiments.demonstrations import record_demonstrations
-from kinpractice.experiments.evaluation import GENERALIZERS, evaluate_generalization, make_generalizer
+from kinpractice.experiments.evaluation import GENERALIZERS, evaluate_generalization, make_generalizer, spread_over_trials
 from kinpractice.experiments.practice import as_stored
 
 __all__ = ["fit_on_sources", "record_demonstrations", "reproduce_structured", "DATABASE_NAME", "SUMMARY_NAME"]
@@ -248,11 +248,7 @@ def _trial_means(experiment, task, kb, test_queries, seed, runner, n_trials, fir
             per_trial = [stages[stage]["mean"]] + [
                 _evaluate(experiment, task, kb, name, test_queries, s, runner,
                           f"{RUN}:evaluation:{stage}{suffix}:seed-{s}", sources)["mean"] for s in seeds[1:]]
-            mean, std = {}, {}
-            for k in per_trial[0]:
-                values = [t[k] for t in per_trial if t.get(k) is not None]
-                mean[k] = float(np.mean(values)) if values else None
-                std[k] = float(np.std(values, ddof=1)) if len(values) > 1 else None
+            mean, std = spread_over_trials(per_trial)
             out[name][stage] = {"mean": mean, "std": std, "per_trial": per_trial}
     return out
 
